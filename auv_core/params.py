@@ -1,0 +1,338 @@
+"""Vehicle parameters: one TOML file per vehicle, loaded once into frozen dataclasses.
+
+The file format is documented by ``auv_core/data/auv2000.toml``. Every key is required, unknown
+keys are refused (a typo must not silently fall back to a default), and every number is checked
+for finiteness and sign. Errors are :class:`ParameterError` and name the offending key.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auv_core.kinematics import FloatArray
+
+
+class ParameterError(ValueError):
+    """A vehicle parameter file is malformed; the message names the file and the key."""
+
+
+# Sign constraints, checked on load.
+NEG = "negative"  # hydrodynamic derivatives that must oppose motion (< 0)
+POS = "positive"  # physical sizes (> 0)
+NONPOS = "non-positive"
+NONNEG = "non-negative"
+ANY = "any"
+
+
+def _num(sign: str = ANY) -> Any:
+    return field(metadata={"sign": sign})
+
+
+def _vec3() -> Any:
+    return field(metadata={"sign": "vec3"})
+
+
+@dataclass(frozen=True)
+class Hull:
+    length_m: float = _num(POS)
+    diameter_m: float = _num(POS)
+    overall_length_m: float = _num(POS)
+
+
+@dataclass(frozen=True)
+class RigidBody:
+    mass_kg: float = _num(POS)
+    gravity_m_s2: float = _num(POS)
+    buoyancy_N: float = _num(POS)
+    Ixx_kg_m2: float = _num(POS)
+    Iyy_kg_m2: float = _num(POS)
+    Izz_kg_m2: float = _num(POS)
+    r_g_m: tuple[float, float, float] = _vec3()
+    r_b_m: tuple[float, float, float] = _vec3()
+
+    @property
+    def weight_N(self) -> float:
+        return self.mass_kg * self.gravity_m_s2
+
+
+@dataclass(frozen=True)
+class AddedMass:
+    X_udot: float = _num(NONPOS)
+    Y_vdot: float = _num(NONPOS)
+    Z_wdot: float = _num(NONPOS)
+    K_pdot: float = _num(NONPOS)
+    M_qdot: float = _num(NONPOS)
+    N_rdot: float = _num(NONPOS)
+    Y_rdot: float = _num(ANY)
+    Z_qdot: float = _num(ANY)
+
+
+@dataclass(frozen=True)
+class LinearDamping:
+    X_u: float = _num(NONPOS)
+    Y_v: float = _num(NONPOS)
+    Z_w: float = _num(NONPOS)
+    K_p: float = _num(NONPOS)
+    M_q: float = _num(NONPOS)
+    N_r: float = _num(NONPOS)
+
+
+@dataclass(frozen=True)
+class QuadraticDamping:
+    X_uabsu: float = _num(NONPOS)
+    Y_vabsv: float = _num(NONPOS)
+    Z_wabsw: float = _num(NONPOS)
+    K_pabsp: float = _num(NONPOS)
+    M_qabsq: float = _num(NONPOS)
+    N_rabsr: float = _num(NONPOS)
+    N_vabsv: float = _num(ANY)
+    M_wabsw: float = _num(ANY)
+    Y_rabsr: float = _num(ANY)
+    Z_qabsq: float = _num(ANY)
+
+
+@dataclass(frozen=True)
+class BodyLift:
+    """Hull lift, Y = Y_uv |u| v, N = N_uv |u| v (and the vertical pair). See docs/model.md."""
+
+    Y_uv: float = _num(NONPOS)
+    Z_uw: float = _num(NONPOS)
+    N_uv: float = _num(ANY)
+    M_uw: float = _num(ANY)
+
+
+@dataclass(frozen=True)
+class WingLift:
+    Z_uw: float = _num(NONPOS)
+    Z_uq: float = _num(ANY)
+    M_uw: float = _num(ANY)
+    M_uq: float = _num(NONPOS)
+
+
+@dataclass(frozen=True)
+class Propeller:
+    thrust_forward_max_N: float = _num(POS)
+    thrust_reverse_max_N: float = _num(NONNEG)
+    roll_torque_per_thrust_m: float = _num(ANY)
+    time_constant_s: float = _num(POS)
+
+
+@dataclass(frozen=True)
+class Rudder:
+    angle_max_rad: float = _num(POS)
+    Y_uudelta: float = _num(ANY)
+    lever_m: float = _num(POS)
+    X_uudeltadelta: float = _num(NONPOS)
+    rate_max_rad_s: float = _num(POS)
+    bandwidth_rad_s: float = _num(POS)
+
+
+@dataclass(frozen=True)
+class PitchShifter:
+    mass_kg: float = _num(POS)
+    stroke_m: float = _num(POS)
+    rate_max_m_s: float = _num(POS)
+    bandwidth_rad_s: float = _num(POS)
+
+
+@dataclass(frozen=True)
+class RollMasses:
+    count: float = _num(POS)
+    mass_kg: float = _num(POS)
+    eccentricity_m: float = _num(POS)
+    angle_max_rad: float = _num(POS)
+    rate_max_rad_s: float = _num(POS)
+    bandwidth_rad_s: float = _num(POS)
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """All numbers of one vehicle. Build with :func:`load_vehicle_params`."""
+
+    hull: Hull
+    rigid_body: RigidBody
+    added_mass: AddedMass
+    linear: LinearDamping
+    quadratic: QuadraticDamping
+    body_lift: BodyLift
+    wing_lift: WingLift
+    propeller: Propeller
+    rudder: Rudder
+    pitch_shifter: PitchShifter
+    roll_masses: RollMasses
+    source: str = "<memory>"
+
+    @cached_property
+    def mass_matrix(self) -> FloatArray:
+        """M = M_RB + M_A, constant (Fossen eq. 6.5). Read-only, shape (6, 6)."""
+        from auv_core.hydrodynamics import mass_matrix
+
+        out = mass_matrix(self)
+        out.setflags(write=False)
+        return out
+
+    @cached_property
+    def mass_matrix_inv(self) -> FloatArray:
+        """M^-1, computed once. Read-only, shape (6, 6)."""
+        out = np.asarray(np.linalg.inv(self.mass_matrix), dtype=np.float64)
+        out.setflags(write=False)
+        return out
+
+    @property
+    def x_g_max_m(self) -> float:
+        """Largest CG shift along x the pitch shifter can make (m)."""
+        s = self.pitch_shifter
+        return s.mass_kg * s.stroke_m / self.rigid_body.mass_kg
+
+    @property
+    def y_g_max_m(self) -> float:
+        """Largest CG shift along y the roll masses can make (m)."""
+        r = self.roll_masses
+        moment = r.count * r.mass_kg * r.eccentricity_m
+        return moment * math.sin(r.angle_max_rad) / self.rigid_body.mass_kg
+
+
+# TOML table path for each section of VehicleParams.
+_SECTIONS: dict[str, tuple[tuple[str, ...], type]] = {
+    "hull": (("hull",), Hull),
+    "rigid_body": (("rigid_body",), RigidBody),
+    "added_mass": (("added_mass",), AddedMass),
+    "linear": (("damping", "linear"), LinearDamping),
+    "quadratic": (("damping", "quadratic"), QuadraticDamping),
+    "body_lift": (("lift", "body"), BodyLift),
+    "wing_lift": (("lift", "wing"), WingLift),
+    "propeller": (("propeller",), Propeller),
+    "rudder": (("rudder",), Rudder),
+    "pitch_shifter": (("pitch_shifter",), PitchShifter),
+    "roll_masses": (("roll_masses",), RollMasses),
+}
+
+_SIGN_OK = {
+    NEG: lambda x: x < 0.0,
+    POS: lambda x: x > 0.0,
+    NONPOS: lambda x: x <= 0.0,
+    NONNEG: lambda x: x >= 0.0,
+    ANY: lambda x: True,
+}
+
+
+def default_params_path() -> Path:
+    """The AUV2000 parameter file shipped with the package."""
+    return Path(__file__).resolve().parent / "data" / "auv2000.toml"
+
+
+def load_vehicle_params(path: str | Path | None = None) -> VehicleParams:
+    """Read and validate a vehicle TOML file (default: the shipped AUV2000).
+
+    Raises
+    ------
+    ParameterError
+        On a missing or unknown key, a non-number, NaN or infinity, a wrong sign, or a mass
+        matrix that is not symmetric positive definite.
+    """
+    path = Path(path) if path is not None else default_params_path()
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError(f"{path}: cannot read vehicle parameters: {exc}") from exc
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ParameterError(f"{path}: not valid TOML: {exc}") from exc
+    return params_from_dict(data, source=str(path))
+
+
+def params_from_dict(data: dict[str, Any], *, source: str = "<memory>") -> VehicleParams:
+    """Validate a parsed parameter table (see :func:`load_vehicle_params`)."""
+    known_top = {table_path[0] for table_path, _ in _SECTIONS.values()}
+    for key in data:
+        if key not in known_top:
+            raise ParameterError(f"{source}: unknown table [{key}]")
+    sections: dict[str, Any] = {}
+    for attr, (table_path, cls) in _SECTIONS.items():
+        sections[attr] = _build_section(data, table_path, cls, source)
+    for top in ("damping", "lift"):
+        subs = {p[1] for p, _ in _SECTIONS.values() if p[0] == top}
+        for key in data.get(top, {}):
+            if key not in subs:
+                raise ParameterError(f"{source}: unknown table [{top}.{key}]")
+    params = VehicleParams(**sections, source=source)
+    _check_physics(params, source)
+    return params
+
+
+def _build_section(data: dict[str, Any], table_path: tuple[str, ...], cls: type, src: str) -> Any:
+    name = ".".join(table_path)
+    table: Any = data
+    for part in table_path:
+        if not isinstance(table, dict) or part not in table:
+            raise ParameterError(f"{src}: missing table [{name}]")
+        table = table[part]
+    if not isinstance(table, dict):
+        raise ParameterError(f"{src}: [{name}] must be a table")
+    expected = {f.name: f for f in fields(cls)}
+    for key in table:
+        if key not in expected:
+            raise ParameterError(f"{src}: unknown key {name}.{key}")
+    values: dict[str, Any] = {}
+    for key, f in expected.items():
+        if key not in table:
+            raise ParameterError(f"{src}: missing key {name}.{key}")
+        sign = f.metadata["sign"]
+        if sign == "vec3":
+            raw = table[key]
+            if not isinstance(raw, list) or len(raw) != 3:
+                raise ParameterError(f"{src}: {name}.{key} must be a list of 3 numbers")
+            values[key] = tuple(_number(v, f"{name}.{key}[{i}]", src) for i, v in enumerate(raw))
+            continue
+        value = _number(table[key], f"{name}.{key}", src)
+        if not _SIGN_OK[sign](value):
+            raise ParameterError(f"{src}: {name}.{key} = {value!r} must be {sign}")
+        values[key] = value
+    return cls(**values)
+
+
+def _number(value: Any, key: str, src: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ParameterError(f"{src}: {key} must be a number, got {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ParameterError(f"{src}: {key} = {value!r} is not finite")
+    return out
+
+
+def _check_physics(p: VehicleParams, src: str) -> None:
+    m = p.mass_matrix
+    if not np.allclose(m, m.T, rtol=0.0, atol=1e-12):
+        raise ParameterError(f"{src}: mass matrix M = M_RB + M_A is not symmetric")
+    eig = np.linalg.eigvalsh(m)
+    if eig[0] <= 0.0:
+        raise ParameterError(
+            f"{src}: mass matrix M = M_RB + M_A is not positive definite (smallest eigenvalue "
+            f"{eig[0]:.4g}); check rigid_body.*, added_mass.Y_rdot and added_mass.Z_qdot"
+        )
+    # Lift in each plane is |u| times a 2x2 form in (velocity, rate); it must not create energy.
+    wing = p.wing_lift
+    form = np.array([[wing.Z_uw, 0.5 * (wing.Z_uq + wing.M_uw)], [0.0, wing.M_uq]])
+    form[1, 0] = form[0, 1]
+    if np.linalg.eigvalsh(form)[-1] > 1e-6 * max(1.0, abs(wing.Z_uw)):
+        raise ParameterError(
+            f"{src}: lift.wing is not dissipative: the form [[Z_uw, (Z_uq+M_uw)/2], "
+            "[., M_uq]] must be negative semidefinite (lift at one point gives "
+            "Z_uq = M_uw and M_uq = Z_uq^2 / Z_uw)"
+        )
+    rb = p.rigid_body
+    if rb.r_g_m[2] <= rb.r_b_m[2]:
+        raise ParameterError(
+            f"{src}: rigid_body.r_g_m z = {rb.r_g_m[2]} must be below (greater than) "
+            f"rigid_body.r_b_m z = {rb.r_b_m[2]} for a statically stable vehicle"
+        )
+    if p.roll_masses.angle_max_rad >= math.pi / 2:
+        raise ParameterError(f"{src}: roll_masses.angle_max_rad must be below pi/2")
