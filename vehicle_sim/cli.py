@@ -1,0 +1,143 @@
+"""``auv-sim``: the AUV2000 simulator process."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from auv_core.kinematics import SingularAttitudeError
+from auv_core.params import ParameterError, load_vehicle_params
+from vehicle_sim import plant
+from vehicle_sim.disturbances import NAMES, make_disturbance
+from vehicle_sim.truthlog import COLUMNS, write_table
+
+DESCRIPTION = """\
+Simulate the 6-DOF AUV2000 (Fossen model, moving-mass roll/pitch actuators, rudder,
+propeller, ocean disturbances of the paper's eq. 57/58).
+
+Today it runs open loop from the command line (--open-loop) and writes the ground truth.
+The MAVLink vehicle link (--listen, lockstep and real time) arrives with its own issue.
+Units: SI, angles in radians; eta = x,y,z (NED, m), phi,theta,psi (rad).
+"""
+
+SCENARIO_DISTURBANCE = {1: "scenario1", 2: "scenario2"}
+
+
+def _floats(text: str, n: int, what: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated numbers") from None
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated finite numbers")
+    return values
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="auv-sim", description=DESCRIPTION, formatter_class=argparse.RawTextHelpFormatter
+    )
+    parser.add_argument(
+        "--vehicle",
+        type=Path,
+        metavar="PARAMS.toml",
+        help="vehicle parameter file (default: the shipped AUV2000)",
+    )
+    dist = parser.add_mutually_exclusive_group()
+    dist.add_argument(
+        "--scenario", type=int, choices=(1, 2), help="use the disturbance of the paper's scenario"
+    )
+    dist.add_argument("--disturbance", choices=sorted(NAMES), help="disturbance by name")
+    parser.add_argument(
+        "--current",
+        type=lambda s: _floats(s, 3, "--current"),
+        default=[0.0, 0.0, 0.0],
+        metavar="N,E,D",
+        help="constant current in NED, m/s (default 0,0,0)",
+    )
+    parser.add_argument(
+        "--initial-state",
+        type=lambda s: _floats(s, 6, "--initial-state"),
+        default=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        metavar="x,y,z,phi,theta,psi",
+        help="initial eta (m, rad); the vehicle starts at rest (default all zero)",
+    )
+    parser.add_argument(
+        "--open-loop",
+        type=lambda s: _floats(s, 4, "--open-loop"),
+        metavar="T,R,XG,YG",
+        help="run without a controller under this constant normalized command in [-1, 1]:\n"
+        "thrust, rudder, x_G, y_G",
+    )
+    parser.add_argument("--dt", type=float, default=0.01, help="step (s), default 0.01")
+    parser.add_argument("--duration", type=float, default=100.0, help="run length (s), default 100")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random disturbance term")
+    parser.add_argument(
+        "--truth-log", type=Path, metavar="FILE", help="write ground truth here (.csv or .npz)"
+    )
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.open_loop is None:
+        parser.error(
+            "the MAVLink vehicle link is not built yet; run open loop with --open-loop T,R,XG,YG"
+        )
+    if not (math.isfinite(args.dt) and args.dt > 0):
+        parser.error("--dt must be positive")
+    if args.truth_log is not None and args.truth_log.suffix.lower() not in (".csv", ".npz"):
+        parser.error(f"--truth-log {args.truth_log}: use a .csv or .npz file name")
+    n = round(args.duration / args.dt)
+    if n < 1:
+        parser.error("--duration must be at least one --dt")
+    try:
+        params = load_vehicle_params(args.vehicle)
+        name = args.disturbance or SCENARIO_DISTURBANCE.get(args.scenario, "none")
+        dist = make_disturbance(name, seed=args.seed, current_n=args.current)
+        state = plant.initial_state(eta=args.initial_state)
+    except (ParameterError, ValueError) as exc:
+        print(f"auv-sim: error: {exc}", file=sys.stderr)
+        return 2
+
+    rows = np.empty((n + 1, len(COLUMNS)))
+    wall0 = time.perf_counter()
+    k = 0
+    status = 0
+    try:
+        for k in range(n + 1):
+            t = k * args.dt
+            rows[k, 0], rows[k, 1:17], rows[k, 21:27] = t, state.x, dist.tau_d(t)
+            if k < n:
+                state = plant.step(state, args.open_loop, t, args.dt, params, dist)
+            # the command applied over [t, t + dt], as the plant accepted it
+            rows[k, 17:21] = state.command
+        k = n + 1
+    except KeyboardInterrupt:
+        print(f"auv-sim: interrupted at t = {k * args.dt:.2f} s", file=sys.stderr)
+        status = 130
+    except SingularAttitudeError as exc:
+        print(f"auv-sim: stopped at t = {k * args.dt:.2f} s: {exc}", file=sys.stderr)
+        status = 1
+    wall = time.perf_counter() - wall0
+    if args.truth_log is not None:
+        write_table(args.truth_log, rows[:k])
+        print(f"wrote {k} rows to {args.truth_log}")
+    eta = state.eta
+    print(
+        f"t = {(k - 1) * args.dt:.2f} s  eta = [{', '.join(f'{v:.3f}' for v in eta)}]  "
+        f"u = {state.nu[0]:.3f} m/s  ({(k - 1) * args.dt / max(wall, 1e-9):.0f}x real time)"
+    )
+    if state.clipped_commands or state.rejected_commands:
+        print(f"commands clipped: {state.clipped_commands}, rejected: {state.rejected_commands}")
+    return status
+
+
+if __name__ == "__main__":
+    sys.exit(main())

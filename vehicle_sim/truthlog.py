@@ -1,0 +1,71 @@
+"""Ground-truth log of a simulation run as plain data: CSV (with a header) or NPZ."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auv_core.kinematics import FloatArray
+
+COLUMNS = (
+    "t_s",
+    "x_m",
+    "y_m",
+    "z_m",
+    "phi_rad",
+    "theta_rad",
+    "psi_rad",
+    "u_m_s",
+    "v_m_s",
+    "w_m_s",
+    "p_rad_s",
+    "q_rad_s",
+    "r_rad_s",
+    "thrust_N",
+    "rudder_rad",
+    "shifter_m",
+    "roll_mass_rad",
+    "cmd_thrust",
+    "cmd_rudder",
+    "cmd_x_g",
+    "cmd_y_g",
+    "tau_d_X_N",
+    "tau_d_Y_N",
+    "tau_d_Z_N",
+    "tau_d_K_Nm",
+    "tau_d_M_Nm",
+    "tau_d_N_Nm",
+)
+
+
+def write_table(path: Path, rows: FloatArray) -> None:
+    """Write ``rows`` (n, len(COLUMNS)) to ``path``; the suffix picks the format (.csv, .npz).
+
+    The file is written beside its final name and renamed into place, so a reader never sees
+    half a log.
+    """
+    rows = np.asarray(rows, dtype=np.float64)
+    if rows.ndim != 2 or rows.shape[1] != len(COLUMNS):
+        raise ValueError(f"truth log rows must have shape (n, {len(COLUMNS)}), got {rows.shape}")
+    suffix = path.suffix.lower()
+    tmp = path.with_name(path.name + ".partial")
+    if suffix == ".npz":
+        with tmp.open("wb") as fh:
+            columns: dict[str, Any] = {name: rows[:, i] for i, name in enumerate(COLUMNS)}
+            np.savez(fh, **columns)
+    elif suffix == ".csv":
+        np.savetxt(tmp, rows, delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.17g")
+    else:
+        raise ValueError(f"truth log {path}: use a .csv or .npz file name")
+    tmp.replace(path)
+
+
+def read_table(path: Path) -> dict[str, FloatArray]:
+    """Read a truth log written by :func:`write_table` into named columns."""
+    if path.suffix.lower() == ".npz":
+        with np.load(path) as data:
+            return {name: np.asarray(data[name]) for name in COLUMNS}
+    rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {name: rows[:, i] for i, name in enumerate(COLUMNS)}
