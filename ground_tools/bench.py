@@ -1,0 +1,105 @@
+"""Benchmarks printed on demand (``auv-ground bench``): figures, never assertions.
+
+Each figure is a median over many repetitions measured in this one run, so ratios between
+figures are fair even on a shared machine.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auv_core import kernels
+from auv_core.params import VehicleParams, load_vehicle_params
+from vehicle_sim import plant, reference
+from vehicle_sim.actuators import targets_from_command
+from vehicle_sim.disturbances import make_disturbance
+
+# An open-loop cruise in a steady turn: every term of the model is active.
+_COMMAND = np.array([0.6, 0.15, 0.2, -0.3])
+
+
+def _median_us(fn: Callable[[], object], repeats: int) -> float:
+    samples = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t0)
+    return statistics.median(samples) * 1e6
+
+
+def _cruising_state(p: VehicleParams) -> plant.PlantState:
+    state = plant.initial_state(eta=(0, 0, 2, 0, 0, 0), nu=(1.5, 0, 0, 0, 0, 0))
+    dist = make_disturbance("scenario2", seed=1)
+    for k in range(200):
+        state = plant.step(state, _COMMAND, 0.01 * k, 0.01, p, dist)
+    return state
+
+
+def bench_plant(p: VehicleParams, *, repeats: int = 20000, duration_s: float = 1000.0) -> dict:
+    """plant_step_us, plant_realtime_factor and the figures that put them in context."""
+    dist = make_disturbance("scenario2", seed=1)
+    state = _cruising_state(p)
+    dt = 0.01
+
+    step_us = _median_us(lambda: plant.step(state, _COMMAND, 12.34, dt, p, dist), repeats)
+
+    packed = kernels.pack_params(p)
+    targets = targets_from_command(_COMMAND, p)
+    seed = np.int64(dist.seed)
+
+    def kernel_call() -> object:
+        return kernels.rk4(
+            state.x, targets, 12.34, dt, 1, packed, dist.coef, dist.hold_s, seed, dist.current_n
+        )
+
+    kernel_us = _median_us(kernel_call, repeats)
+    ref_us = _median_us(
+        lambda: reference.rk4(np.asarray(state.x), targets, 12.34, dt, 1, p, dist), 300
+    )
+
+    start = plant.initial_state(eta=(0, 0, 2, 0, 0, 0))
+    t0 = time.perf_counter()
+    plant.simulate(start, _COMMAND, t0=0.0, duration=duration_s, dt=dt, params=p, disturbance=dist)
+    wall = time.perf_counter() - t0
+    return {
+        "plant_step_us": step_us,
+        "plant_realtime_factor": duration_s / wall,
+        "plant_kernel_step_us": kernel_us,
+        "plant_reference_numpy_step_us": ref_us,
+        "plant_open_loop_run_s": duration_s,
+        "plant_open_loop_wall_s": wall,
+    }
+
+
+def run_bench(*, json_path: Path | None, quick: bool = False) -> dict[str, Any]:
+    """Run every benchmark, print the figures, and write them to ``json_path``."""
+    p = load_vehicle_params()
+    # Warm-up: compile (or load from the numba cache) before timing anything.
+    plant.step(plant.initial_state(), _COMMAND, 0.0, 0.01, p, make_disturbance("none"))
+    results: dict[str, Any] = {}
+    repeats = 2000 if quick else 20000
+    duration = 100.0 if quick else 1000.0
+    results.update(bench_plant(p, repeats=repeats, duration_s=duration))
+    results["machine_cores"] = _cores()
+    results["quick"] = quick
+    width = max(len(k) for k in results)
+    for key, value in results.items():
+        shown = f"{value:.3f}" if isinstance(value, float) else str(value)
+        print(f"{key:<{width}}  {shown}")
+    if json_path is not None:
+        json_path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {json_path}")
+    return results
+
+
+def _cores() -> int:
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
