@@ -9,53 +9,38 @@ from __future__ import annotations
 
 import math
 import tomllib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from auv_core.config import ANY, NONNEG, NONPOS, POS, ConfigError, build_section, num, table_at, vec
 from auv_core.kinematics import FloatArray
 
 
-class ParameterError(ValueError):
+class ParameterError(ConfigError):
     """A vehicle parameter file is malformed; the message names the file and the key."""
-
-
-# Sign constraints, checked on load.
-NEG = "negative"  # hydrodynamic derivatives that must oppose motion (< 0)
-POS = "positive"  # physical sizes (> 0)
-NONPOS = "non-positive"
-NONNEG = "non-negative"
-ANY = "any"
-
-
-def _num(sign: str = ANY) -> Any:
-    return field(metadata={"sign": sign})
-
-
-def _vec3() -> Any:
-    return field(metadata={"sign": "vec3"})
 
 
 @dataclass(frozen=True)
 class Hull:
-    length_m: float = _num(POS)
-    diameter_m: float = _num(POS)
-    overall_length_m: float = _num(POS)
+    length_m: float = num(POS)
+    diameter_m: float = num(POS)
+    overall_length_m: float = num(POS)
 
 
 @dataclass(frozen=True)
 class RigidBody:
-    mass_kg: float = _num(POS)
-    gravity_m_s2: float = _num(POS)
-    buoyancy_N: float = _num(POS)
-    Ixx_kg_m2: float = _num(POS)
-    Iyy_kg_m2: float = _num(POS)
-    Izz_kg_m2: float = _num(POS)
-    r_g_m: tuple[float, float, float] = _vec3()
-    r_b_m: tuple[float, float, float] = _vec3()
+    mass_kg: float = num(POS)
+    gravity_m_s2: float = num(POS)
+    buoyancy_N: float = num(POS)
+    Ixx_kg_m2: float = num(POS)
+    Iyy_kg_m2: float = num(POS)
+    Izz_kg_m2: float = num(POS)
+    r_g_m: tuple[float, float, float] = vec(3)
+    r_b_m: tuple[float, float, float] = vec(3)
 
     @property
     def weight_N(self) -> float:
@@ -64,92 +49,92 @@ class RigidBody:
 
 @dataclass(frozen=True)
 class AddedMass:
-    X_udot: float = _num(NONPOS)
-    Y_vdot: float = _num(NONPOS)
-    Z_wdot: float = _num(NONPOS)
-    K_pdot: float = _num(NONPOS)
-    M_qdot: float = _num(NONPOS)
-    N_rdot: float = _num(NONPOS)
-    Y_rdot: float = _num(ANY)
-    Z_qdot: float = _num(ANY)
+    X_udot: float = num(NONPOS)
+    Y_vdot: float = num(NONPOS)
+    Z_wdot: float = num(NONPOS)
+    K_pdot: float = num(NONPOS)
+    M_qdot: float = num(NONPOS)
+    N_rdot: float = num(NONPOS)
+    Y_rdot: float = num(ANY)
+    Z_qdot: float = num(ANY)
 
 
 @dataclass(frozen=True)
 class LinearDamping:
-    X_u: float = _num(NONPOS)
-    Y_v: float = _num(NONPOS)
-    Z_w: float = _num(NONPOS)
-    K_p: float = _num(NONPOS)
-    M_q: float = _num(NONPOS)
-    N_r: float = _num(NONPOS)
+    X_u: float = num(NONPOS)
+    Y_v: float = num(NONPOS)
+    Z_w: float = num(NONPOS)
+    K_p: float = num(NONPOS)
+    M_q: float = num(NONPOS)
+    N_r: float = num(NONPOS)
 
 
 @dataclass(frozen=True)
 class QuadraticDamping:
-    X_uabsu: float = _num(NONPOS)
-    Y_vabsv: float = _num(NONPOS)
-    Z_wabsw: float = _num(NONPOS)
-    K_pabsp: float = _num(NONPOS)
-    M_qabsq: float = _num(NONPOS)
-    N_rabsr: float = _num(NONPOS)
-    N_vabsv: float = _num(ANY)
-    M_wabsw: float = _num(ANY)
-    Y_rabsr: float = _num(ANY)
-    Z_qabsq: float = _num(ANY)
+    X_uabsu: float = num(NONPOS)
+    Y_vabsv: float = num(NONPOS)
+    Z_wabsw: float = num(NONPOS)
+    K_pabsp: float = num(NONPOS)
+    M_qabsq: float = num(NONPOS)
+    N_rabsr: float = num(NONPOS)
+    N_vabsv: float = num(ANY)
+    M_wabsw: float = num(ANY)
+    Y_rabsr: float = num(ANY)
+    Z_qabsq: float = num(ANY)
 
 
 @dataclass(frozen=True)
 class BodyLift:
     """Hull lift, Y = Y_uv |u| v, N = N_uv |u| v (and the vertical pair). See docs/model.md."""
 
-    Y_uv: float = _num(NONPOS)
-    Z_uw: float = _num(NONPOS)
-    N_uv: float = _num(ANY)
-    M_uw: float = _num(ANY)
+    Y_uv: float = num(NONPOS)
+    Z_uw: float = num(NONPOS)
+    N_uv: float = num(ANY)
+    M_uw: float = num(ANY)
 
 
 @dataclass(frozen=True)
 class WingLift:
-    Z_uw: float = _num(NONPOS)
-    Z_uq: float = _num(ANY)
-    M_uw: float = _num(ANY)
-    M_uq: float = _num(NONPOS)
+    Z_uw: float = num(NONPOS)
+    Z_uq: float = num(ANY)
+    M_uw: float = num(ANY)
+    M_uq: float = num(NONPOS)
 
 
 @dataclass(frozen=True)
 class Propeller:
-    thrust_forward_max_N: float = _num(POS)
-    thrust_reverse_max_N: float = _num(NONNEG)
-    roll_torque_per_thrust_m: float = _num(ANY)
-    time_constant_s: float = _num(POS)
+    thrust_forward_max_N: float = num(POS)
+    thrust_reverse_max_N: float = num(NONNEG)
+    roll_torque_per_thrust_m: float = num(ANY)
+    time_constant_s: float = num(POS)
 
 
 @dataclass(frozen=True)
 class Rudder:
-    angle_max_rad: float = _num(POS)
-    Y_uudelta: float = _num(ANY)
-    lever_m: float = _num(POS)
-    X_uudeltadelta: float = _num(NONPOS)
-    rate_max_rad_s: float = _num(POS)
-    bandwidth_rad_s: float = _num(POS)
+    angle_max_rad: float = num(POS)
+    Y_uudelta: float = num(ANY)
+    lever_m: float = num(POS)
+    X_uudeltadelta: float = num(NONPOS)
+    rate_max_rad_s: float = num(POS)
+    bandwidth_rad_s: float = num(POS)
 
 
 @dataclass(frozen=True)
 class PitchShifter:
-    mass_kg: float = _num(POS)
-    stroke_m: float = _num(POS)
-    rate_max_m_s: float = _num(POS)
-    bandwidth_rad_s: float = _num(POS)
+    mass_kg: float = num(POS)
+    stroke_m: float = num(POS)
+    rate_max_m_s: float = num(POS)
+    bandwidth_rad_s: float = num(POS)
 
 
 @dataclass(frozen=True)
 class RollMasses:
-    count: float = _num(POS)
-    mass_kg: float = _num(POS)
-    eccentricity_m: float = _num(POS)
-    angle_max_rad: float = _num(POS)
-    rate_max_rad_s: float = _num(POS)
-    bandwidth_rad_s: float = _num(POS)
+    count: float = num(POS)
+    mass_kg: float = num(POS)
+    eccentricity_m: float = num(POS)
+    angle_max_rad: float = num(POS)
+    rate_max_rad_s: float = num(POS)
+    bandwidth_rad_s: float = num(POS)
 
 
 @dataclass(frozen=True)
@@ -214,14 +199,6 @@ _SECTIONS: dict[str, tuple[tuple[str, ...], type]] = {
     "roll_masses": (("roll_masses",), RollMasses),
 }
 
-_SIGN_OK = {
-    NEG: lambda x: x < 0.0,
-    POS: lambda x: x > 0.0,
-    NONPOS: lambda x: x <= 0.0,
-    NONNEG: lambda x: x >= 0.0,
-    ANY: lambda x: True,
-}
-
 
 def default_params_path() -> Path:
     """The AUV2000 parameter file shipped with the package."""
@@ -269,43 +246,8 @@ def params_from_dict(data: dict[str, Any], *, source: str = "<memory>") -> Vehic
 
 
 def _build_section(data: dict[str, Any], table_path: tuple[str, ...], cls: type, src: str) -> Any:
-    name = ".".join(table_path)
-    table: Any = data
-    for part in table_path:
-        if not isinstance(table, dict) or part not in table:
-            raise ParameterError(f"{src}: missing table [{name}]")
-        table = table[part]
-    if not isinstance(table, dict):
-        raise ParameterError(f"{src}: [{name}] must be a table")
-    expected = {f.name: f for f in fields(cls)}
-    for key in table:
-        if key not in expected:
-            raise ParameterError(f"{src}: unknown key {name}.{key}")
-    values: dict[str, Any] = {}
-    for key, f in expected.items():
-        if key not in table:
-            raise ParameterError(f"{src}: missing key {name}.{key}")
-        sign = f.metadata["sign"]
-        if sign == "vec3":
-            raw = table[key]
-            if not isinstance(raw, list) or len(raw) != 3:
-                raise ParameterError(f"{src}: {name}.{key} must be a list of 3 numbers")
-            values[key] = tuple(_number(v, f"{name}.{key}[{i}]", src) for i, v in enumerate(raw))
-            continue
-        value = _number(table[key], f"{name}.{key}", src)
-        if not _SIGN_OK[sign](value):
-            raise ParameterError(f"{src}: {name}.{key} = {value!r} must be {sign}")
-        values[key] = value
-    return cls(**values)
-
-
-def _number(value: Any, key: str, src: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise ParameterError(f"{src}: {key} must be a number, got {value!r}")
-    out = float(value)
-    if not math.isfinite(out):
-        raise ParameterError(f"{src}: {key} = {value!r} is not finite")
-    return out
+    table = table_at(data, table_path, src, ParameterError)
+    return build_section(table, ".".join(table_path), cls, src, ParameterError)
 
 
 def _check_physics(p: VehicleParams, src: str) -> None:

@@ -1,0 +1,108 @@
+"""Typed, frozen configuration sections read from TOML tables, validated at the edge.
+
+A section is a frozen dataclass whose fields carry their constraint in ``metadata`` (use
+:func:`num`, :func:`vec`, :func:`flag`, :func:`choice`). :func:`build_section` checks that every
+key is present, no unknown key is there, and every value has the right type, is finite and has
+the right sign; the error names the file and the key.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import field, fields
+from typing import Any
+
+NEG = "negative"
+POS = "positive"
+NONPOS = "non-positive"
+NONNEG = "non-negative"
+ANY = "any"
+
+_SIGN_OK = {
+    NEG: lambda x: x < 0.0,
+    POS: lambda x: x > 0.0,
+    NONPOS: lambda x: x <= 0.0,
+    NONNEG: lambda x: x >= 0.0,
+    ANY: lambda x: True,
+}
+
+
+class ConfigError(ValueError):
+    """A configuration file is malformed; the message names the file and the key."""
+
+
+def num(sign: str = ANY) -> Any:
+    """A finite number with a sign constraint."""
+    return field(metadata={"kind": "num", "sign": sign})
+
+
+def vec(n: int, sign: str = ANY) -> Any:
+    """A list of ``n`` finite numbers, each with the sign constraint; stored as a tuple."""
+    return field(metadata={"kind": "vec", "n": n, "sign": sign})
+
+
+def flag() -> Any:
+    """A boolean."""
+    return field(metadata={"kind": "bool"})
+
+
+def choice(*options: str) -> Any:
+    """A string from ``options``."""
+    return field(metadata={"kind": "str", "options": options})
+
+
+def table_at(data: dict[str, Any], path: tuple[str, ...], src: str, error: type[ValueError]) -> Any:
+    """The sub-table at ``path`` (e.g. ("damping", "linear")), or a clear error."""
+    table: Any = data
+    for part in path:
+        if not isinstance(table, dict) or part not in table:
+            raise error(f"{src}: missing table [{'.'.join(path)}]")
+        table = table[part]
+    if not isinstance(table, dict):
+        raise error(f"{src}: [{'.'.join(path)}] must be a table")
+    return table
+
+
+def build_section(
+    table: dict[str, Any], name: str, cls: type, src: str, error: type[ValueError] = ConfigError
+) -> Any:
+    """Validate ``table`` against the fields of ``cls`` and build it (module docstring)."""
+    expected = {f.name: f for f in fields(cls)}
+    for key in table:
+        if key not in expected:
+            raise error(f"{src}: unknown key {name}.{key}")
+    values: dict[str, Any] = {}
+    for key, f in expected.items():
+        if key not in table:
+            raise error(f"{src}: missing key {name}.{key}")
+        values[key] = _value(table[key], f.metadata, f"{name}.{key}", src, error)
+    return cls(**values)
+
+
+def _value(raw: Any, meta: Any, key: str, src: str, error: type[ValueError]) -> Any:
+    kind = meta["kind"]
+    if kind == "bool":
+        if not isinstance(raw, bool):
+            raise error(f"{src}: {key} must be true or false, got {raw!r}")
+        return raw
+    if kind == "str":
+        if raw not in meta["options"]:
+            raise error(f"{src}: {key} must be one of {', '.join(meta['options'])}; got {raw!r}")
+        return raw
+    if kind == "vec":
+        n = meta["n"]
+        if not isinstance(raw, list) or len(raw) != n:
+            raise error(f"{src}: {key} must be a list of {n} numbers")
+        return tuple(_number(v, f"{key}[{i}]", meta["sign"], src, error) for i, v in enumerate(raw))
+    return _number(raw, key, meta["sign"], src, error)
+
+
+def _number(value: Any, key: str, sign: str, src: str, error: type[ValueError]) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise error(f"{src}: {key} must be a number, got {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise error(f"{src}: {key} = {value!r} is not finite")
+    if not _SIGN_OK[sign](out):
+        raise error(f"{src}: {key} = {value!r} must be {sign}")
+    return out
