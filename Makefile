@@ -16,7 +16,7 @@ demo: $(STAMP)
 	$(BIN)/auv-ground manoeuvre
 
 test: lint
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest
 
 test-slow: $(STAMP)
 	$(BIN)/python -m pytest -m slow
