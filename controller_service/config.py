@@ -1,0 +1,224 @@
+"""The controller's typed configuration: gains (Table 1 and 2 of the paper) and guidance limits.
+
+Loaded once at the edge from a TOML file (default ``controller_service/data/gains.toml``);
+every key is required and checked. Vectors are per DOF.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from auv_core.config import (
+    NONNEG,
+    POS,
+    ConfigError,
+    build_section,
+    choice,
+    flag,
+    num,
+    table_at,
+    vec,
+)
+
+V6 = tuple[float, float, float, float, float, float]
+V3 = tuple[float, float, float]
+
+METHODS = ("aftfontsmc", "method1", "method2", "method3")
+
+
+class GainsError(ConfigError):
+    """A gains file is malformed; the message names the file and the key."""
+
+
+@dataclass(frozen=True)
+class Kinematic:
+    """Outer loop, eq. 26-28."""
+
+    kappa_eta: V6 = vec(6, POS)
+    kappa_s: V6 = vec(6, POS)
+    rho_s: V6 = vec(6, NONNEG)
+    omega_s: V6 = vec(6, POS)
+
+
+@dataclass(frozen=True)
+class Fontsm:
+    """FoNTSM manifold, eq. 31."""
+
+    alpha: float = num(POS)
+    m1: float = num(POS)
+    m2: float = num(POS)
+    p1: float = num(POS)
+    p2: float = num(POS)
+    X1: V6 = vec(6, POS)
+    X2: V6 = vec(6, POS)
+
+
+@dataclass(frozen=True)
+class Reaching:
+    """Reaching law eq. 40 and the switching control eq. 42."""
+
+    z1: float = num(POS)
+    z2: float = num(POS)
+    h1: float = num(POS)
+    h2: float = num(POS)
+    X3: V6 = vec(6, POS)
+    X4: V6 = vec(6, POS)
+    delta_s: float = num(POS)
+
+
+@dataclass(frozen=True)
+class Adaptive:
+    """Fractional adaptive law eq. 43 and the dead zone of Remark 10."""
+
+    phi: V3 = vec(3, NONNEG)
+    lam0: V3 = vec(3, NONNEG)
+    dead_zone: float = num(NONNEG)
+
+
+@dataclass(frozen=True)
+class Guidance:
+    """How the underactuated sway and heave errors are removed (docs/paper_notes.md)."""
+
+    mode: str = choice("velocity", "literal")
+    position_gain_scale: float = num(POS)
+    max_correction_m_s: float = num(POS)
+    u_min_m_s: float = num(NONNEG)
+    u_max_m_s: float = num(POS)
+    rate_max_rad_s: float = num(POS)
+    theta_max_rad: float = num(POS)
+    integral_limit: V6 = vec(6, POS)
+    nu_c_dot_filter_s: float = num(POS)
+    anti_windup: bool = flag()
+
+
+@dataclass(frozen=True)
+class Allocation:
+    speed_floor_m_s: float = num(POS)
+
+
+@dataclass(frozen=True)
+class Method1:
+    """Non-singular fixed-time sliding surface (paper Section 4.2, ref. [26])."""
+
+    l4: V6 = vec(6, POS)
+    l5: V6 = vec(6, POS)
+    l6: V6 = vec(6, POS)
+    z1: float = num(POS)
+    z2: float = num(POS)
+    eps_s: float = num(NONNEG)
+    l_s: float = num(NONNEG)
+    scale_by_mass: bool = flag()
+
+
+@dataclass(frozen=True)
+class Method2:
+    """Finite-time integral sliding mode (paper Section 4.2, ref. [13])."""
+
+    l2: V6 = vec(6, POS)
+    l3: V6 = vec(6, POS)
+    gamma1: float = num(POS)
+    q1: float = num(POS)
+    eps_s: float = num(NONNEG)
+    l_s: float = num(NONNEG)
+    scale_by_mass: bool = flag()
+
+
+@dataclass(frozen=True)
+class Method3:
+    """Robust integral sliding mode (paper Section 4.2, ref. [5])."""
+
+    l1: V6 = vec(6, POS)
+    eps_s: float = num(NONNEG)
+    l_s: float = num(NONNEG)
+    scale_by_mass: bool = flag()
+
+
+@dataclass(frozen=True)
+class Gains:
+    kinematic: Kinematic
+    fontsm: Fontsm
+    reaching: Reaching
+    adaptive: Adaptive
+    guidance: Guidance
+    allocation: Allocation
+    method1: Method1
+    method2: Method2
+    method3: Method3
+    source: str = "<memory>"
+
+
+_SECTIONS: dict[str, type] = {
+    "kinematic": Kinematic,
+    "fontsm": Fontsm,
+    "reaching": Reaching,
+    "adaptive": Adaptive,
+    "guidance": Guidance,
+    "allocation": Allocation,
+    "method1": Method1,
+    "method2": Method2,
+    "method3": Method3,
+}
+
+
+def default_gains_path() -> Path:
+    return Path(__file__).resolve().parent / "data" / "gains.toml"
+
+
+def load_gains(path: str | Path | None = None) -> Gains:
+    """Read and validate a gains file (default: the paper's Table 1 and 2).
+
+    A file that starts with ``extends = "default"`` lists only what it changes from the
+    shipped gains (see ``data/gains_fixed_time.toml``).
+    """
+    path = Path(path) if path is not None else default_gains_path()
+    data = _read(path)
+    base = data.pop("extends", None)
+    if base is not None:
+        if base != "default":
+            raise GainsError(f'{path}: extends must be "default" (the shipped gains), got {base!r}')
+        data = _merge(_read(default_gains_path()), data, str(path))
+    return gains_from_dict(data, source=str(path))
+
+
+def _read(path: Path) -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise GainsError(f"{path}: cannot read gains: {exc}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise GainsError(f"{path}: not valid TOML: {exc}") from exc
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any], src: str) -> dict[str, Any]:
+    """``base`` with the tables of ``over`` laid on top key by key (an overlay file)."""
+    out = {name: dict(table) for name, table in base.items()}
+    for name, table in over.items():
+        if name not in out or not isinstance(table, dict):
+            raise GainsError(f"{src}: unknown table [{name}]")
+        for key, value in table.items():
+            if key not in out[name]:
+                raise GainsError(f"{src}: unknown key {name}.{key}")
+            out[name][key] = value
+    return out
+
+
+def gains_from_dict(data: dict[str, Any], *, source: str = "<memory>") -> Gains:
+    for key in data:
+        if key not in _SECTIONS:
+            raise GainsError(f"{source}: unknown table [{key}]")
+    sections = {
+        name: build_section(
+            table_at(data, (name,), source, GainsError), name, cls, source, GainsError
+        )
+        for name, cls in _SECTIONS.items()
+    }
+    gains = Gains(**sections, source=source)
+    f = gains.fontsm
+    if not 0.0 < f.alpha < 1.0:
+        raise GainsError(f"{source}: fontsm.alpha = {f.alpha} must be in (0, 1)")
+    if gains.guidance.u_min_m_s > gains.guidance.u_max_m_s:
+        raise GainsError(f"{source}: guidance.u_min_m_s must not exceed guidance.u_max_m_s")
+    return gains

@@ -1,0 +1,103 @@
+"""The controller: outer loop, inner law and allocation, one call per control period.
+
+Pure of I/O: the node that owns the sockets and the clock calls :meth:`Controller.step` with the
+measured eta, nu and the reference sample, and gets the normalized actuator command and a
+diagnostics record (for telemetry) back.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from auv_core import kernels
+from auv_core.kinematics import FloatArray
+from auv_core.params import VehicleParams
+from auv_core.trajectories import ReferenceSample
+from controller_service.allocation import allocate
+from controller_service.config import METHODS, Gains
+from controller_service.guidance import OuterLoop
+from controller_service.laws import AFtFoNTSMC, Law, Method1Law, Method2Law, Method3Law
+
+# DOF row each actuator channel drives: thrust -> u, rudder -> r, x_G -> q, y_G -> p.
+_CHANNEL_ROW = (0, 5, 4, 3)
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One period's command (4,) and what produced it."""
+
+    command: FloatArray  # normalized [thrust, rudder, x_G, y_G]
+    tau: FloatArray  # (6,) generalized force asked of the allocation
+    nu_c: FloatArray  # (6,)
+    eta_tilde: FloatArray  # (6,) error against the commanded position and attitude
+    sliding: FloatArray  # (6,)
+    lam: FloatArray  # (3,)
+    actuators: FloatArray  # (4,) thrust N, rudder rad, dx_G m, dy_G m
+    saturated: FloatArray  # (4,) 1.0 where the channel saturated
+
+
+def make_law(method: str, gains: Gains, dt: float) -> Law:
+    """The inner-loop law by name: aftfontsmc, method1, method2, method3."""
+    if method == "aftfontsmc":
+        return AFtFoNTSMC(gains.fontsm, gains.reaching, gains.adaptive, dt)
+    if method == "method1":
+        return Method1Law(gains.method1, dt)
+    if method == "method2":
+        return Method2Law(gains.method2, dt)
+    if method == "method3":
+        return Method3Law(gains.method3, dt)
+    raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+
+
+class Controller:
+    """Dual-loop trajectory-tracking controller (paper Fig. 2) with a selectable inner law."""
+
+    def __init__(self, *, method: str, gains: Gains, model: VehicleParams, dt: float) -> None:
+        self.method, self.gains, self.model, self.dt = method, gains, model, dt
+        self.outer = OuterLoop(gains.kinematic, gains.guidance, dt)
+        self.law = make_law(method, gains, dt)
+        self._packed = kernels.pack_params(model)
+        self._m = np.array(model.mass_matrix)
+        self._m_inv = np.array(model.mass_matrix_inv)
+        self._r_g = np.array(model.rigid_body.r_g_m)
+        self.reset()
+
+    def reset(self) -> None:
+        self.outer.reset()
+        self.law.reset()
+        self._frozen = np.zeros(6)
+
+    def nominal_terms(self, eta: FloatArray, nu: FloatArray) -> FloatArray:
+        """C(nu) nu + D(nu) nu + g(eta) of the nominal model (actuators centred). Shape (6,)."""
+        f_crb, f_ca, f_d, f_g = np.empty(6), np.empty(6), np.empty(6), np.empty(6)
+        kernels.coriolis_rigid_body_force(nu, self._packed, f_crb)
+        kernels.coriolis_added_force(nu, self._packed, f_ca)
+        kernels.damping_force(nu, self._packed, f_d)
+        kernels.restoring(eta, self._r_g, self._packed, f_g)
+        return f_crb + f_ca + f_d + f_g
+
+    def step(self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray) -> ControlOutput:
+        eta = np.asarray(eta, dtype=np.float64)
+        nu = np.asarray(nu, dtype=np.float64)
+        g = self.outer.step(ref, eta, nu)
+        e = nu - g.nu_c
+        e[1:3] = 0.0  # sway and heave have no actuator
+        base = self._m @ g.nu_c_dot + self.nominal_terms(eta, nu)
+        out = self.law.step(e, nu, base, self._m, self._m_inv, self._frozen)
+        alloc = allocate(out.tau, eta, nu, self.model, self.gains.allocation.speed_floor_m_s)
+        saturated = np.array(alloc.saturated, dtype=np.float64)
+        if self.gains.guidance.anti_windup:
+            self._frozen = np.zeros(6)
+            self._frozen[list(_CHANNEL_ROW)] = saturated
+        return ControlOutput(
+            command=alloc.command,
+            tau=out.tau,
+            nu_c=g.nu_c,
+            eta_tilde=g.eta_tilde,
+            sliding=out.sliding,
+            lam=out.lam,
+            actuators=np.array([alloc.thrust_N, alloc.rudder_rad, alloc.dx_g_m, alloc.dy_g_m]),
+            saturated=saturated,
+        )
