@@ -87,6 +87,12 @@ def run_bench(*, json_path: Path | None, quick: bool = False) -> dict[str, Any]:
     repeats = 2000 if quick else 20000
     duration = 100.0 if quick else 1000.0
     results.update(bench_plant(p, repeats=repeats, duration_s=duration))
+    results.update(bench_fractional(steps=20_000 if quick else 100_000))
+    results.update(
+        bench_closed_loop(
+            duration_s=100.0 if quick else 1000.0, rss_duration_s=1100.0 if quick else 10_000.0
+        )
+    )
     results["machine_cores"] = _cores()
     results["quick"] = quick
     width = max(len(k) for k in results)
@@ -103,3 +109,83 @@ def _cores() -> int:
     import os
 
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def _rss_mb() -> float:
+    """Resident set size of this process now (MB), from /proc (Linux)."""
+    try:
+        with open("/proc/self/statm", encoding="ascii") as fh:
+            pages = int(fh.read().split()[1])
+    except OSError:
+        return float("nan")
+    import os
+
+    return pages * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+
+def bench_fractional(*, steps: int = 100_000) -> dict[str, float]:
+    """fractional_step_us: 6 channels, both orders (D^a and D^(a-1)), early and late in a run."""
+    from auv_core.fractional import FastFractional
+
+    d = FastFractional(0.5, 6, 0.01, caputo=True)
+    i = FastFractional(-0.5, 6, 0.01)
+    rng = np.random.default_rng(0)
+    x = rng.uniform(-1, 1, 6)
+    marks = {10_000: 0.0, steps: 0.0}
+    window: list[float] = []
+    for k in range(1, steps + 1):
+        t0 = time.perf_counter()
+        d.step(x)
+        i.step(x)
+        window.append(time.perf_counter() - t0)
+        if k in marks:
+            marks[k] = statistics.median(window[-5000:]) * 1e6
+    return {
+        "fractional_step_us": marks[steps],
+        "fractional_step_us_at_10k_steps": marks[10_000],
+        f"fractional_step_us_at_{steps // 1000}k_steps": marks[steps],
+    }
+
+
+def bench_closed_loop(*, duration_s: float = 1000.0, rss_duration_s: float = 10_000.0) -> dict:
+    """Controller step percentiles, the in-process real-time factor and the RSS growth."""
+    from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
+    from controller_service.config import load_gains
+    from controller_service.fast import FastController
+    from controller_service.nominal import load_nominal_model
+    from ground_tools.studies import StudySpec, run_one
+
+    p, gains, model = load_vehicle_params(), load_gains(), load_nominal_model()
+    spec = StudySpec(2, ("aftfontsmc",), duration_s, 0.01, 1)
+    run_one(StudySpec(2, ("aftfontsmc",), 1.0, 0.01, 1), "aftfontsmc", 1, plant_params=p,
+            gains=gains, model=model)  # fmt: skip
+    rec = run_one(spec, "aftfontsmc", 1, plant_params=p, gains=gains, model=model)
+    closed_loop_rtf = duration_s / rec.wall_s
+
+    # The controller alone, timed step by step in a closed loop, and the memory over a long run.
+    ctrl = FastController(method="aftfontsmc", gains=gains, model=model, dt=0.01)
+    ref = scenario_reference(2)
+    dist = make_disturbance("scenario2", seed=1)
+    state = plant.initial_state(eta=scenario_initial_eta(2))
+    n = round(rss_duration_s / 0.01)
+    samples = np.empty(min(n, 200_000))
+    rss_start = 0.0
+    for k in range(n):
+        t = 0.01 * k
+        s = ref.sample(t)
+        sample = ReferenceSample(s.eta_d, s.eta_d_dot, s.p_ddot)
+        t0 = time.perf_counter()
+        out = ctrl.step(sample, state.eta, state.nu)
+        if k < len(samples):
+            samples[k] = time.perf_counter() - t0
+        state = plant.step(state, out.command, t, 0.01, p, dist)
+        if k == round(1000.0 / 0.01):
+            rss_start = _rss_mb()
+    rss_end = _rss_mb()
+    return {
+        "controller_step_us_p50": float(np.percentile(samples, 50) * 1e6),
+        "controller_step_us_p99": float(np.percentile(samples, 99) * 1e6),
+        "closed_loop_realtime_factor": closed_loop_rtf,
+        "closed_loop_rss_growth_mb": rss_end - rss_start,
+        "closed_loop_rss_window_s": rss_duration_s - 1000.0,
+    }

@@ -12,8 +12,9 @@ from vehicle_sim.disturbances import NAMES, make_disturbance
 DESCRIPTION = """\
 Ground tools for the AUV2000 controller stack.
 
-Today: open-loop trials of the simulated vehicle and the benchmarks. Mission upload and
-download, arm/start, status, parameters and the paper's studies arrive with their issues.
+Today: the paper's studies in-process (reproduce), open-loop trials of the simulated vehicle
+(manoeuvre) and the benchmarks (bench). Mission upload and download, arm/start, status and
+parameters arrive with the ground link.
 """
 
 
@@ -30,6 +31,28 @@ def _cmd_manoeuvre(args: argparse.Namespace) -> int:
     params = load_vehicle_params(args.vehicle)
     dist = make_disturbance(args.disturbance, seed=args.seed)
     print_trials(params, dist)
+    return 0
+
+
+def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from controller_service.config import load_gains
+    from controller_service.nominal import load_nominal_model
+    from ground_tools.studies import reproduce
+
+    if not (args.duration > 0 and args.dt > 0):
+        raise ValueError("--duration and --dt must be positive")
+    reproduce(
+        scenario=args.scenario,
+        methods=args.methods,
+        duration_s=args.duration,
+        dt_s=args.dt,
+        seed=args.seed,
+        plant_params=load_vehicle_params(args.vehicle),
+        gains=load_gains(args.gains),
+        model=load_nominal_model(args.model),
+        json_path=args.json,
+        out_dir=args.out,
+    )
     return 0
 
 
@@ -50,6 +73,51 @@ def build_parser() -> argparse.ArgumentParser:
         "--quick", action="store_true", help="fewer repetitions and a 100 s run (smoke test)"
     )
     bench.set_defaults(func=_cmd_bench)
+
+    rep = sub.add_parser(
+        "reproduce",
+        help="run the paper's Scenario 1 or 2 in-process and print Table 3 beside the paper's",
+        description="Closed-loop studies with no network: plant, controller and the analytic "
+        "reference wired in one process.\nScenario 1 runs its four initial states (default "
+        "method aftfontsmc); Scenario 2 compares the four methods.\nPrints Table 3 (x 10^-2) "
+        "beside the paper's numbers, the reductions, sliding convergence times and a chattering "
+        "index.",
+        formatter_class=argparse.RawTextHelpFormatter,
+    )
+    rep.add_argument("--scenario", type=int, choices=(1, 2), required=True)
+    rep.add_argument(
+        "--methods",
+        nargs="+",
+        metavar="M",
+        help="aftfontsmc, method1, method2, method3 (default: all four for Scenario 2, "
+        "aftfontsmc for Scenario 1)",
+    )
+    rep.add_argument("--duration", type=float, default=1000.0, help="seconds (default 1000)")
+    rep.add_argument("--dt", type=float, default=0.01, help="control period, s (default 0.01)")
+    rep.add_argument("--seed", type=int, default=1, help="seed of eq. 58's random term (default 1)")
+    rep.add_argument(
+        "--json", type=Path, metavar="FILE", help="write the metrics as JSON (SI units)"
+    )
+    rep.add_argument("--out", type=Path, metavar="DIR", help="save each run's time series (NPZ)")
+    rep.add_argument(
+        "--gains",
+        type=Path,
+        metavar="FILE",
+        help="controller gains (default: Table 1 and 2; see controller_service/data/)",
+    )
+    rep.add_argument(
+        "--model",
+        type=Path,
+        metavar="PARAMS.toml",
+        help="the controller's nominal model (default: the vehicle with documented errors)",
+    )
+    rep.add_argument(
+        "--vehicle",
+        type=Path,
+        metavar="PARAMS.toml",
+        help="the simulated vehicle (default AUV2000)",
+    )
+    rep.set_defaults(func=_cmd_reproduce)
 
     man = sub.add_parser(
         "manoeuvre",

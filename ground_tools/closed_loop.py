@@ -1,0 +1,97 @@
+"""In-process closed loop: plant, controller and reference wired with no network.
+
+``run_closed_loop`` is the one place where the simulator and the controller meet in a study
+(STYLE.md item 1); the MAVLink processes wire the same two parts over UDP.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from auv_core.kinematics import FloatArray, ssa
+from auv_core.params import VehicleParams
+from auv_core.trajectories import Reference, ReferenceSample, sample_series
+from controller_service.controller import ControlOutput
+from vehicle_sim import plant
+from vehicle_sim.disturbances import Disturbance
+
+
+class StepController(Protocol):
+    """What the loop needs of a controller (Controller and FastController both are)."""
+
+    def step(self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray) -> ControlOutput: ...
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """Time series of one closed-loop run, sampled at every control period (n rows)."""
+
+    t: FloatArray  # (n,)
+    eta: FloatArray  # (n, 6)
+    eta_d: FloatArray  # (n, 6) the reference
+    nu: FloatArray  # (n, 6)
+    nu_c: FloatArray  # (n, 6)
+    tau: FloatArray  # (n, 6)
+    command: FloatArray  # (n, 4) normalized
+    actuators: FloatArray  # (n, 4) commanded thrust N, rudder rad, dx_G m, dy_G m
+    sliding: FloatArray  # (n, 6)
+    lam: FloatArray  # (n, 3)
+    tau_d: FloatArray  # (n, 6) the disturbance the plant felt at t
+    wall_s: float
+
+    @property
+    def error(self) -> FloatArray:
+        """eta - eta_d with the angles wrapped, (n, 6): the errors of the paper's Table 3."""
+        err = self.eta - self.eta_d
+        err[:, 3:] = ssa(err[:, 3:])
+        return err
+
+
+def run_closed_loop(
+    *,
+    plant_params: VehicleParams,
+    controller: StepController,
+    reference: Reference,
+    duration: float,
+    dt: float,
+    initial_state: plant.PlantState,
+    disturbance: Disturbance,
+    progress: Callable[[float], None] | None = None,
+) -> RunRecord:
+    """Run plant and controller in lockstep at the control period ``dt`` for ``duration``.
+
+    ``progress`` is called with the fraction done about once per simulated second.
+    """
+    n = round(duration / dt)
+    if n < 1:
+        raise ValueError("duration must be at least one control period")
+    cols = {"eta": 6, "nu": 6, "nu_c": 6, "tau": 6, "command": 4, "actuators": 4, "sliding": 6,
+            "lam": 3}  # fmt: skip
+    buf = {k: np.empty((n, w)) for k, w in cols.items()}
+    t = dt * np.arange(n, dtype=np.float64)
+    eta_d, eta_d_dot, p_ddot = sample_series(reference, t)
+    state = initial_state
+    every = max(1, round(1.0 / dt))
+    wall0 = time.perf_counter()
+    for k in range(n):
+        tk = float(t[k])
+        ref = ReferenceSample(eta_d[k], eta_d_dot[k], p_ddot[k])
+        out = controller.step(ref, state.eta, state.nu)
+        buf["eta"][k], buf["nu"][k] = state.eta, state.nu
+        buf["nu_c"][k], buf["tau"][k], buf["command"][k] = out.nu_c, out.tau, out.command
+        buf["actuators"][k], buf["sliding"][k], buf["lam"][k] = out.actuators, out.sliding, out.lam
+        state = plant.step(state, out.command, tk, dt, plant_params, disturbance)
+        if k % every == 0:
+            if progress is not None:
+                progress(k / n)
+            if not np.all(np.isfinite(state.x)):
+                raise FloatingPointError(f"the plant state became non-finite at t = {tk:.2f} s")
+    wall = time.perf_counter() - wall0
+    if progress is not None:
+        progress(1.0)
+    return RunRecord(t=t, eta_d=eta_d, tau_d=disturbance.tau_d_series(t), wall_s=wall, **buf)

@@ -1,0 +1,285 @@
+"""The paper's studies in-process: Scenario 1 (four subcases) and Scenario 2 (four methods).
+
+``auv-ground reproduce`` runs them, prints Table 3 in the paper's layout beside the paper's own
+numbers, and writes the JSON that scripts depend on (SI units).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from auv_core.params import VehicleParams
+from auv_core.trajectories import scenario_initial_eta, scenario_reference
+from controller_service.config import METHODS, Gains
+from controller_service.fast import make_controller
+from ground_tools.closed_loop import RunRecord, run_closed_loop
+from ground_tools.metrics import DOF, SLIDING, run_metrics
+from vehicle_sim import plant
+from vehicle_sim.disturbances import make_disturbance
+
+#: Table 3 of the paper (x 10^-2): MAE and MSE per DOF and total, per method.
+PAPER_TABLE3: dict[str, dict[str, dict[str, float]]] = {
+    "aftfontsmc": {
+        "mae": {"x": 27.74, "y": 44.13, "z": 4.27, "phi": 0.01, "theta": 0.12, "psi": 2.08,
+                "total": 13.06},
+        "mse": {"x": 11.88, "y": 82.26, "z": 0.21, "phi": 0.0, "theta": 0.0, "psi": 0.34,
+                "total": 15.78},
+    },
+    "method1": {
+        "mae": {"x": 34.10, "y": 52.58, "z": 5.43, "phi": 0.07, "theta": 0.32, "psi": 3.18,
+                "total": 15.94},
+        "mse": {"x": 17.33, "y": 97.72, "z": 0.36, "phi": 0.0, "theta": 0.01, "psi": 1.22,
+                "total": 19.44},
+    },
+    "method2": {
+        "mae": {"x": 36.48, "y": 62.03, "z": 5.37, "phi": 0.04, "theta": 0.19, "psi": 3.73,
+                "total": 17.97},
+        "mse": {"x": 20.08, "y": 113.69, "z": 0.35, "phi": 0.0, "theta": 0.0, "psi": 0.93,
+                "total": 22.51},
+    },
+    "method3": {
+        "mae": {"x": 39.52, "y": 70.92, "z": 5.83, "phi": 0.15, "theta": 0.25, "psi": 4.08,
+                "total": 20.13},
+        "mse": {"x": 34.93, "y": 124.98, "z": 0.51, "phi": 0.0, "theta": 0.01, "psi": 2.96,
+                "total": 27.23},
+    },
+}  # fmt: skip
+#: Convergence times the paper reports for Scenario 2 (Section 4.2).
+PAPER_SLIDING_S = {"aftfontsmc": {"u": 14.92, "r": 8.95}, "method1": {"r": 17.88},
+                   "method2": {"r": 23.53}, "method3": {"r": 26.72}}  # fmt: skip
+
+
+@dataclass(frozen=True)
+class StudySpec:
+    scenario: int
+    methods: tuple[str, ...]
+    duration_s: float
+    dt_s: float
+    seed: int
+
+
+def subcases(scenario: int) -> tuple[int, ...]:
+    return (1, 2, 3, 4) if scenario == 1 else (1,)
+
+
+def run_one(
+    spec: StudySpec,
+    method: str,
+    subcase: int,
+    *,
+    plant_params: VehicleParams,
+    gains: Gains,
+    model: VehicleParams,
+    progress: Callable[[float], None] | None = None,
+) -> RunRecord:
+    """One closed-loop run of a scenario with one method."""
+    dist = make_disturbance(f"scenario{spec.scenario}", seed=spec.seed)
+    controller = make_controller(method=method, gains=gains, model=model, dt=spec.dt_s)
+    return run_closed_loop(
+        plant_params=plant_params,
+        controller=controller,
+        reference=scenario_reference(spec.scenario),
+        duration=spec.duration_s,
+        dt=spec.dt_s,
+        initial_state=plant.initial_state(eta=scenario_initial_eta(spec.scenario, subcase)),
+        disturbance=dist,
+        progress=progress,
+    )
+
+
+class ProgressBar:
+    """A one-line text progress bar on a terminal (or a line per run when not a terminal)."""
+
+    def __init__(self, total_runs: int, stream: TextIO = sys.stderr) -> None:
+        self.total, self.done, self.stream = total_runs, 0, stream
+        self.label = ""
+        self.tty = stream.isatty()
+        self._last = -1
+
+    def start(self, label: str) -> Callable[[float], None]:
+        self.label = label
+        self._last = -1
+        return self.update
+
+    def update(self, fraction: float) -> None:
+        overall = (self.done + fraction) / self.total
+        pct = int(overall * 100)
+        if pct == self._last:
+            return
+        self._last = pct
+        if self.tty:
+            bar = "#" * (pct // 4) + "." * (25 - pct // 4)
+            self.stream.write(f"\r[{bar}] {pct:3d}%  {self.label:<28}")
+            self.stream.flush()
+        elif pct % 10 == 0:
+            self.stream.write(f"{pct:3d}%  {self.label}\n")
+
+    def finish_run(self) -> None:
+        self.done += 1
+        if self.tty and self.done == self.total:
+            self.stream.write("\n")
+
+
+def run_study(
+    spec: StudySpec,
+    *,
+    plant_params: VehicleParams,
+    gains: Gains,
+    model: VehicleParams,
+    out_dir: Path | None = None,
+    progress: ProgressBar | None = None,
+) -> dict[str, Any]:
+    """Run every method and subcase; return the JSON document (SI units)."""
+    runs = []
+    for method in spec.methods:
+        for sub in subcases(spec.scenario):
+            label = f"{method} subcase {sub}" if spec.scenario == 1 else method
+            cb = progress.start(label) if progress is not None else None
+            rec = run_one(
+                spec, method, sub, plant_params=plant_params, gains=gains, model=model, progress=cb
+            )
+            if progress is not None:
+                progress.finish_run()
+            entry = {"method": method, "subcase": sub, **run_metrics(rec)}
+            runs.append(entry)
+            if out_dir is not None:
+                save_record(out_dir / f"scenario{spec.scenario}_{method}_sub{sub}.npz", rec)
+    return {
+        "scenario": spec.scenario,
+        "duration_s": spec.duration_s,
+        "dt_s": spec.dt_s,
+        "seed": spec.seed,
+        "runs": runs,
+    }
+
+
+def save_record(path: Path, rec: RunRecord) -> None:
+    """Write a run's time series as plain arrays (NPZ), atomically."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".partial")
+    arrays = {name: getattr(rec, name) for name in RunRecord.__dataclass_fields__}
+    arrays["wall_s"] = np.array(rec.wall_s)
+    arrays["error"] = rec.error
+    with tmp.open("wb") as fh:
+        np.savez(fh, **arrays)
+    tmp.replace(path)
+
+
+def format_report(doc: dict[str, Any]) -> str:
+    """Table 3 in the paper's layout (x 10^-2), beside the paper's numbers, and the rest."""
+    lines: list[str] = []
+    runs = doc["runs"]
+    scenario = doc["scenario"]
+    lines.append(
+        f"Scenario {scenario}, {doc['duration_s']:g} s at dt = {doc['dt_s']:g} s, "
+        f"seed {doc['seed']}"
+    )
+    if scenario == 2:
+        methods = [r["method"] for r in runs]
+        head = "Index (x 10^-2)  " + "".join(f"{m:>11}" for m in methods)
+        head += "   | paper: " + "".join(f"{m:>11}" for m in methods)
+        lines += ["", head, "-" * len(head)]
+        for metric in ("mae", "mse"):
+            for key in (*DOF, "total"):
+                label = f"{metric.upper()}({key}{'' if key == 'total' else '_e'})"
+                ours = "".join(f"{100 * r[metric][key]:11.2f}" for r in runs)
+                paper = "".join(
+                    f"{PAPER_TABLE3[m][metric][key]:11.2f}" if m in PAPER_TABLE3 else " " * 11
+                    for m in methods
+                )
+                lines.append(f"{label:<17}{ours}   |        {paper}")
+        by = {r["method"]: r for r in runs}
+        if "aftfontsmc" in by:
+            lines.append("")
+            lines.append("aftfontsmc against each method (reduction of total; paper in brackets):")
+            for m, r in by.items():
+                if m == "aftfontsmc":
+                    continue
+                parts = []
+                for metric in ("mae", "mse"):
+                    ours = 1.0 - by["aftfontsmc"][metric]["total"] / r[metric]["total"]
+                    cut = 1.0 - (
+                        PAPER_TABLE3["aftfontsmc"][metric]["total"]
+                        / PAPER_TABLE3[m][metric]["total"]
+                    )
+                    parts.append(f"{metric.upper()} {100 * ours:+6.1f}% [{100 * cut:+5.1f}%]")
+                lines.append(f"  vs {m:<9} " + "   ".join(parts))
+    else:
+        lines += ["", f"{'subcase':<9}{'MAE total':>11}{'MSE total':>11}{'settling (s)':>14}"
+                  f"{'final err (m)':>15}"]  # fmt: skip
+        for r in runs:
+            lines.append(
+                f"{r['method'][:4] + ' ' + str(r['subcase']):<9}{100 * r['mae']['total']:11.2f}"
+                f"{100 * r['mse']['total']:11.2f}{r['settling_time_s']:14.2f}"
+                f"{r['final_position_error_m']:15.3f}"
+            )
+        lines.append("(MAE, MSE x 10^-2; settling: last time the position error exceeds 0.5 m)")
+    lines.append("")
+    lines.append("Sliding-variable convergence (s, first time within 5% of its peak, after it):")
+    for r in runs:
+        conv = r["sliding_convergence_s"]
+        ref = PAPER_SLIDING_S.get(r["method"], {}) if scenario == 2 else {}
+        cells = "  ".join(
+            f"S_{k} {conv[k]:7.2f}" + (f" [{ref[k]:.2f}]" if k in ref else "") for k in SLIDING
+        )
+        lines.append(
+            f"  {r['method']:<11}{'sub ' + str(r['subcase']) if scenario == 1 else '':<6}{cells}"
+        )
+    lines.append("")
+    lines.append("Chattering index (total variation of the commands: N, rad, m, m):")
+    for r in runs:
+        tv = r["input_total_variation"]
+        lines.append(
+            f"  {r['method']:<11}{'sub ' + str(r['subcase']) if scenario == 1 else '':<6}"
+            + "  ".join(f"{k} {v:10.4g}" for k, v in tv.items())
+        )
+    lines.append("")
+    for r in runs:
+        lines.append(
+            f"  {r['method']:<11} wall {r['wall_s']:7.2f} s  "
+            f"({r['realtime_factor']:.0f}x real time)"
+        )
+    return "\n".join(lines)
+
+
+def reproduce(
+    *,
+    scenario: int,
+    methods: Sequence[str] | None,
+    duration_s: float,
+    dt_s: float,
+    seed: int,
+    plant_params: VehicleParams,
+    gains: Gains,
+    model: VehicleParams,
+    json_path: Path | None,
+    out_dir: Path | None,
+) -> dict[str, Any]:
+    """The ``auv-ground reproduce`` command: run, print, write."""
+    if methods is None:
+        methods = METHODS if scenario == 2 else ("aftfontsmc",)
+    for m in methods:
+        if m not in METHODS:
+            raise ValueError(f"unknown method {m!r}; choose from {', '.join(METHODS)}")
+    spec = StudySpec(scenario, tuple(methods), duration_s, dt_s, seed)
+    bar = ProgressBar(len(spec.methods) * len(subcases(scenario)))
+    t0 = time.perf_counter()
+    doc = run_study(
+        spec, plant_params=plant_params, gains=gains, model=model, out_dir=out_dir, progress=bar
+    )
+    print(format_report(doc))
+    print(f"\n{len(doc['runs'])} runs in {time.perf_counter() - t0:.1f} s")
+    if json_path is not None:
+        json_path.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {json_path}")
+    if out_dir is not None:
+        print(f"time series in {out_dir}/")
+    return doc
