@@ -398,3 +398,14 @@ def plant_step(
     command_targets(applied, p, targets)
     x = rk4(x0, targets, t0, dt, n_sub, p, dcoef, dhold, dseed, current_n)
     return x, applied, status
+
+
+@_jit
+def disturbance_series(
+    times: FloatArray, coef: FloatArray, hold_s: float, seed: np.int64
+) -> FloatArray:
+    """tau_d at each of ``times`` (n,), as rows of an (n, 6) array."""
+    out = np.empty((times.shape[0], 6))
+    for k in range(times.shape[0]):
+        disturbance(times[k], coef, hold_s, seed, out[k])
+    return out

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from auv_core.kernels import D_RAND, N_DCOEF
+from auv_core.kernels import D_RAND, N_DCOEF, disturbance_series
 from auv_core.kinematics import FloatArray
 
 DEFAULT_HOLD_S = 0.1
@@ -88,6 +88,12 @@ class Disturbance:
             if c[D_RAND] != 0.0:
                 val += c[D_RAND] * uniform(self.seed, k, i)
             out[i] = c[0] * val
+        return out
+
+    def tau_d_series(self, times: FloatArray) -> FloatArray:
+        """tau_d at each time (n,), compiled; rows of an (n, 6) array."""
+        t = np.ascontiguousarray(times, dtype=np.float64)
+        out: FloatArray = disturbance_series(t, self.coef, self.hold_s, np.int64(self.seed))
         return out
 
 
