@@ -21,9 +21,9 @@ The exponential sum comes from the exact identity (Beta function, reflection for
 
 discretized by the trapezoid rule in ln s over [s_min, s_max]; the strip [0, s_min], where
 exp(-s j) ~= 1 for every j << 1 / s_min, becomes one undecaying mode at s = 0. With the defaults
-(16 exact taps, 87 modes) the output matches full-memory GL to within 1e-6 of the output's
-scale over 10^5 steps for every order tested in tests/test_fractional.py (about 1e-8 for
-q = +-0.5, 5e-8 over 10^6 steps).
+(16 exact taps, 60 modes) the output matches full-memory GL to about 1e-8 of the output's
+scale over 10^5 steps for q = +-0.5 and -0.9, and within 1e-6 over 10^6 steps
+(tests/test_fractional.py).
 """
 
 from __future__ import annotations
@@ -37,9 +37,9 @@ from numpy.typing import NDArray
 from auv_core.kinematics import FloatArray
 
 DEFAULT_EXACT_TAPS = 16
-DEFAULT_S_MIN = 1e-16
+DEFAULT_S_MIN = 1e-12
 DEFAULT_S_MAX = 5.0
-DEFAULT_DLN_S = 0.45
+DEFAULT_DLN_S = 0.5
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 

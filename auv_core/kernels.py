@@ -236,8 +236,9 @@ def derivative(
     current_n: FloatArray,
     p: FloatArray,
     dx: FloatArray,
+    work: FloatArray,
 ) -> None:
-    """Plant state derivative into ``dx`` (16,).
+    """Plant state derivative into ``dx`` (16,); ``work`` is (10, 6) scratch.
 
     M nu_dot = tau - tau_d - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta)
     - M_A [omega x v_c,b; 0], nu_r = nu - [R_nb^T v_c,n; 0], eta_dot = J(eta) nu.
@@ -261,7 +262,7 @@ def derivative(
     vc1 = r01 * current_n[0] + r11 * current_n[1] + r21 * current_n[2]
     vc2 = r02 * current_n[0] + r12 * current_n[1] + r22 * current_n[2]
     nu = x[6:12]
-    nu_r = np.empty(6)
+    nu_r = work[0]
     nu_r[0], nu_r[1], nu_r[2] = u - vc0, v - vc1, w - vc2
     nu_r[3], nu_r[4], nu_r[5] = pr, q, r
 
@@ -270,27 +271,25 @@ def derivative(
     ur = nu_r[0]
     uu = ur * abs(ur)
     y_rudder = p[P_Y_UUD] * uu * delta
-    tau = np.zeros(6)
+    tau = work[1]
+    tau[:] = 0.0
     tau[0] = thrust + p[P_X_UUDD] * uu * delta * delta
     tau[1] = y_rudder
     tau[3] = p[P_K_PER_T] * thrust
     tau[5] = -p[P_D_LEVER] * y_rudder
 
-    r_g = np.empty(3)
+    r_g = work[2, 0:3]
     centre_of_gravity(x[X_SHIFTER], x[X_ROLLMASS], p, r_g)
-    f_crb = np.empty(6)
-    f_ca = np.empty(6)
-    f_d = np.empty(6)
-    f_g = np.empty(6)
+    f_crb, f_ca, f_d, f_g = work[3], work[4], work[5], work[6]
     coriolis_rigid_body_force(nu, p, f_crb)
     coriolis_added_force(nu_r, p, f_ca)
     damping_force(nu_r, p, f_d)
     restoring(x[0:6], r_g, p, f_g)
 
     # d/dt (v_c,b) = -omega x v_c,b, so nu_r_dot = nu_dot + [omega x v_c,b; 0].
-    wv = np.zeros(6)
+    wv = work[7]
     wv[0], wv[1], wv[2] = q * vc2 - r * vc1, r * vc0 - pr * vc2, pr * vc1 - q * vc0
-    rhs = np.empty(6)
+    rhs = work[8]
     for i in range(6):
         acc = tau[i] - tau_d[i] - f_crb[i] - f_ca[i] - f_d[i] - f_g[i]
         for j in range(3):
@@ -330,21 +329,22 @@ def rk4(
     k4 = np.empty(N_STATE)
     xs = np.empty(N_STATE)
     tau_d = np.empty(6)
+    work = np.empty((10, 6))
     for s in range(n_sub):
         t = t0 + s * h
         disturbance(t, dcoef, dhold, dseed, tau_d)
-        derivative(x, targets, tau_d, current_n, p, k1)
+        derivative(x, targets, tau_d, current_n, p, k1, work)
         for i in range(N_STATE):
             xs[i] = x[i] + 0.5 * h * k1[i]
         disturbance(t + 0.5 * h, dcoef, dhold, dseed, tau_d)
-        derivative(xs, targets, tau_d, current_n, p, k2)
+        derivative(xs, targets, tau_d, current_n, p, k2, work)
         for i in range(N_STATE):
             xs[i] = x[i] + 0.5 * h * k2[i]
-        derivative(xs, targets, tau_d, current_n, p, k3)
+        derivative(xs, targets, tau_d, current_n, p, k3, work)
         for i in range(N_STATE):
             xs[i] = x[i] + h * k3[i]
         disturbance(t + h, dcoef, dhold, dseed, tau_d)
-        derivative(xs, targets, tau_d, current_n, p, k4)
+        derivative(xs, targets, tau_d, current_n, p, k4, work)
         for i in range(N_STATE):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return x

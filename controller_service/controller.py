@@ -38,6 +38,25 @@ class ControlOutput:
     saturated: FloatArray  # (4,) 1.0 where the channel saturated
 
 
+#: Layout of the flat per-period output row (``step_into``): name -> (start, stop).
+OUT_SLICES = {
+    "command": (0, 4),
+    "tau": (4, 10),
+    "nu_c": (10, 16),
+    "eta_tilde": (16, 22),
+    "sliding": (22, 28),
+    "lam": (28, 31),
+    "actuators": (31, 35),
+    "saturated": (35, 39),
+}
+N_OUT = 39
+
+
+def output_from_row(row: FloatArray) -> ControlOutput:
+    """A ControlOutput viewing a flat output row (see OUT_SLICES)."""
+    return ControlOutput(**{k: row[a:b] for k, (a, b) in OUT_SLICES.items()})
+
+
 def make_law(method: str, gains: Gains, dt: float) -> Law:
     """The inner-loop law by name: aftfontsmc, method1, method2, method3."""
     if method == "aftfontsmc":
@@ -77,6 +96,14 @@ class Controller:
         kernels.damping_force(nu, self._packed, f_d)
         kernels.restoring(eta, self._r_g, self._packed, f_g)
         return f_crb + f_ca + f_d + f_g
+
+    def step_into(
+        self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray, row: FloatArray
+    ) -> None:
+        """:meth:`step`, written into a flat output row (N_OUT,) laid out as OUT_SLICES."""
+        out = self.step(ref, eta, nu)
+        for name, (a, b) in OUT_SLICES.items():
+            row[a:b] = getattr(out, name)
 
     def step(self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray) -> ControlOutput:
         eta = np.asarray(eta, dtype=np.float64)

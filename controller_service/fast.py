@@ -22,7 +22,7 @@ from auv_core.kinematics import FloatArray
 from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample
 from controller_service.config import METHODS, Gains
-from controller_service.controller import Controller, ControlOutput
+from controller_service.controller import N_OUT, Controller, ControlOutput, output_from_row
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -302,24 +302,22 @@ def controller_step(
     op_a: tuple[Any, ...],
     op_i: tuple[Any, ...],
     op_l: tuple[Any, ...],
+    work: FloatArray,
     out: FloatArray,
 ) -> None:
     """One control period. ``out`` (41,): command 4, tau 6, nu_c 6, eta_tilde 6, sliding 6,
     lam 3, actuators 4, saturated 4, nu_c_dot 2 (unused rows dropped)."""
-    nu_c = np.empty(6)
-    nu_c_dot = np.empty(6)
-    eta_tilde = np.empty(6)
+    nu_c, nu_c_dot, eta_tilde = work[0, :6], work[1, :6], work[2, :6]
     _outer(eta, nu, eta_d, eta_d_dot, p_ddot, cfg, outer, nu_c, nu_c_dot, eta_tilde)
 
-    e = np.empty(6)
+    e = work[3, :6]
     for i in range(6):
         e[i] = nu[i] - nu_c[i]
     e[1] = 0.0
     e[2] = 0.0
 
     # base = M nu_c_dot + C_RB nu + C_A nu + D nu + g(eta)
-    base = np.empty(6)
-    tmp = np.empty(6)
+    base, tmp = work[4, :6], work[5, :6]
     _matvec(m, nu_c_dot, base)
     kernels.coriolis_rigid_body_force(nu, p, tmp)
     base += tmp
@@ -330,36 +328,41 @@ def controller_step(
     kernels.restoring(eta, r_g, p, tmp)
     base += tmp
 
-    tau = np.empty(6)
-    sliding = np.empty(6)
-    lam = np.zeros(3)
-    shaping = np.empty(6)
+    tau, sliding, shaping = work[6, :6], work[7, :6], work[8, :6]
+    lam = work[9, :3]
+    lam[:] = 0.0
     if method == M_AFT:
-        d_e = np.empty(6)
+        d_e = work[10, :6]
         soe_step(e, op_a[0], op_a[1], op_a[2], op_a[3], True, op_a[4], op_a[5], op_a[6],
                  op_a[7], op_a[8][0], d_e)  # fmt: skip
-        x_i = np.empty(12)
+        x_i = work[11]
         for i in range(6):
             live = 1.0 - frozen[i]
             x_i[i] = _sig(e[i], cfg[C_KM]) * live
             x_i[6 + i] = _sig(e[i], cfg[C_KP]) * live
-        i_out = np.empty(12)
+        i_out = work[12]
         soe_step(x_i, op_i[0], op_i[1], op_i[2], op_i[3], False, op_i[4], op_i[5], op_i[6],
                  op_i[7], op_i[8][0], i_out)  # fmt: skip
         sig_norm2 = 0.0
         for i in range(6):
             sliding[i] = d_e[i] + cfg[C_X1 + i] * i_out[i] + cfg[C_X2 + i] * i_out[6 + i]
             sig_norm2 += sliding[i] * sliding[i]
-        a = np.empty(6)
+        a = work[13, :6]
         _matvec(m_inv, sliding, a)
-        a_norm = math.sqrt(np.sum(a * a))
-        speed = math.sqrt(np.sum(nu * nu))
+        a_norm = 0.0
+        speed = 0.0
+        for i in range(6):
+            a_norm += a[i] * a[i]
+            speed += nu[i] * nu[i]
+        a_norm = math.sqrt(a_norm)
+        speed = math.sqrt(speed)
         active = 1.0 if math.sqrt(sig_norm2) > cfg[C_DEADZONE] else 0.0
-        powers = np.array([1.0, speed, speed * speed])
-        x_l = np.empty(3)
+        powers = work[14, :3]
+        powers[0], powers[1], powers[2] = 1.0, speed, speed * speed
+        x_l = work[15, :3]
         for k in range(3):
             x_l[k] = cfg[C_PHI + k] * a_norm * powers[k] * active
-        l_out = np.empty(3)
+        l_out = work[16, :3]
         soe_step(x_l, op_l[0], op_l[1], op_l[2], op_l[3], False, op_l[4], op_l[5], op_l[6],
                  op_l[7], op_l[8][0], l_out)  # fmt: skip
         lam_sum = 0.0
@@ -371,18 +374,18 @@ def controller_step(
                 e[i], cfg[C_KP]
             )
         _matvec(m, shaping, tmp)
-        reach_in = np.empty(6)
+        reach_in = work[17, :6]
         for i in range(6):
             reach_in[i] = cfg[C_X3 + i] * _sig(sliding[i], cfg[C_KZ]) + cfg[C_X4 + i] * _sig(
                 sliding[i], cfg[C_KH]
             )
-        reach = np.empty(6)
+        reach = work[18, :6]
         _matvec(m, reach_in, reach)
         for i in range(6):
             tau[i] = base[i] - tmp[i] - (a[i] / (a_norm + cfg[C_DELTA])) * lam_sum - reach[i]
     else:
         dt = cfg[C_DT]
-        extra = np.empty(6)
+        extra = work[10, :6]
         for i in range(6):
             live = 1.0 - frozen[i]
             if method == M_1:
@@ -419,24 +422,16 @@ def controller_step(
         for i in range(6):
             tau[i] = base[i] - tmp[i]
 
-    command = np.empty(4)
-    act = np.empty(4)
-    sat = np.empty(4)
+    command, act, sat = out[0:4], out[31:35], out[35:39]
     _allocate(tau, eta, nu, p, cfg, command, act, sat)
     if cfg[C_ANTIWINDUP] > 0.0:
         frozen[:] = 0.0
         frozen[0], frozen[5], frozen[4], frozen[3] = sat[0], sat[1], sat[2], sat[3]
-    out[0:4] = command
     out[4:10] = tau
     out[10:16] = nu_c
     out[16:22] = eta_tilde
     out[22:28] = sliding
     out[28:31] = lam
-    out[31:35] = act
-    out[35:39] = sat
-
-
-N_OUT = 39
 
 
 def _buffers(op: FastFractional) -> tuple[NDArray[np.float64] | NDArray[np.int64], ...]:
@@ -463,7 +458,7 @@ class FastController:
         self._op_a = FastFractional(alpha, 6, dt, caputo=True)
         self._op_i = FastFractional(alpha - 1.0, 12, dt)
         self._op_l = FastFractional(alpha - 1.0, 3, dt)
-        self._out = np.zeros(N_OUT)
+        self._work = np.zeros((20, 12))  # scratch rows for controller_step
         # The operators reset in place, so these tuples of their arrays stay valid.
         self._bufs = (_buffers(self._op_a), _buffers(self._op_i), _buffers(self._op_l))
         self.reset()
@@ -475,11 +470,14 @@ class FastController:
         for op in (self._op_a, self._op_i, self._op_l):
             op.reset()
 
-    def step(self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray) -> ControlOutput:
+    def step_into(
+        self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray, row: FloatArray
+    ) -> None:
+        """One period, written into a flat output row (N_OUT,) laid out as OUT_SLICES."""
         controller_step(
             self._code,
-            np.asarray(eta, dtype=np.float64),
-            np.asarray(nu, dtype=np.float64),
+            eta,
+            nu,
             ref.eta_d,
             ref.eta_d_dot,
             ref.p_ddot,
@@ -492,19 +490,16 @@ class FastController:
             self._frozen,
             self._ints,
             *self._bufs,
-            self._out,
+            self._work,
+            row,
         )
-        o = self._out.copy()
-        return ControlOutput(
-            command=o[0:4],
-            tau=o[4:10],
-            nu_c=o[10:16],
-            eta_tilde=o[16:22],
-            sliding=o[22:28],
-            lam=o[28:31],
-            actuators=o[31:35],
-            saturated=o[35:39],
+
+    def step(self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray) -> ControlOutput:
+        row = np.empty(N_OUT)
+        self.step_into(
+            ref, np.asarray(eta, dtype=np.float64), np.asarray(nu, dtype=np.float64), row
         )
+        return output_from_row(row)
 
 
 def make_controller(

@@ -16,7 +16,7 @@ import numpy as np
 from auv_core.kinematics import FloatArray, ssa
 from auv_core.params import VehicleParams
 from auv_core.trajectories import Reference, ReferenceSample, sample_series
-from controller_service.controller import ControlOutput
+from controller_service.controller import N_OUT, OUT_SLICES
 from vehicle_sim import plant
 from vehicle_sim.disturbances import Disturbance
 
@@ -24,7 +24,9 @@ from vehicle_sim.disturbances import Disturbance
 class StepController(Protocol):
     """What the loop needs of a controller (Controller and FastController both are)."""
 
-    def step(self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray) -> ControlOutput: ...
+    def step_into(
+        self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray, row: FloatArray
+    ) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -70,22 +72,21 @@ def run_closed_loop(
     n = round(duration / dt)
     if n < 1:
         raise ValueError("duration must be at least one control period")
-    cols = {"eta": 6, "nu": 6, "nu_c": 6, "tau": 6, "command": 4, "actuators": 4, "sliding": 6,
-            "lam": 3}  # fmt: skip
-    buf = {k: np.empty((n, w)) for k, w in cols.items()}
     t = dt * np.arange(n, dtype=np.float64)
     eta_d, eta_d_dot, p_ddot = sample_series(reference, t)
+    xs = np.empty((n, 16))
+    rows = np.empty((n, N_OUT))
+    a, b = OUT_SLICES["command"]
     state = initial_state
     every = max(1, round(1.0 / dt))
     wall0 = time.perf_counter()
     for k in range(n):
         tk = float(t[k])
-        ref = ReferenceSample(eta_d[k], eta_d_dot[k], p_ddot[k])
-        out = controller.step(ref, state.eta, state.nu)
-        buf["eta"][k], buf["nu"][k] = state.eta, state.nu
-        buf["nu_c"][k], buf["tau"][k], buf["command"][k] = out.nu_c, out.tau, out.command
-        buf["actuators"][k], buf["sliding"][k], buf["lam"][k] = out.actuators, out.sliding, out.lam
-        state = plant.step(state, out.command, tk, dt, plant_params, disturbance)
+        xs[k] = state.x
+        row = rows[k]
+        controller.step_into(ReferenceSample(eta_d[k], eta_d_dot[k], p_ddot[k]), state.eta,
+                             state.nu, row)  # fmt: skip
+        state = plant.step(state, row[a:b], tk, dt, plant_params, disturbance)
         if k % every == 0:
             if progress is not None:
                 progress(k / n)
@@ -94,4 +95,11 @@ def run_closed_loop(
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(1.0)
-    return RunRecord(t=t, eta_d=eta_d, tau_d=disturbance.tau_d_series(t), wall_s=wall, **buf)
+    out = {name: rows[:, i:j] for name, (i, j) in OUT_SLICES.items() if name in _RECORDED}
+    return RunRecord(
+        t=t, eta=xs[:, 0:6], nu=xs[:, 6:12], eta_d=eta_d, tau_d=disturbance.tau_d_series(t),
+        wall_s=wall, **out,
+    )  # fmt: skip
+
+
+_RECORDED = ("nu_c", "tau", "command", "actuators", "sliding", "lam")
