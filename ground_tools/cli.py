@@ -47,12 +47,21 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         duration_s=args.duration,
         dt_s=args.dt,
         seed=args.seed,
+        disturbance=args.disturbance,
         plant_params=load_vehicle_params(args.vehicle),
         gains=load_gains(args.gains),
         model=load_nominal_model(args.model),
         json_path=args.json,
         out_dir=args.out,
     )
+    return 0
+
+
+def _cmd_fixed_time(args: argparse.Namespace) -> int:
+    from controller_service.config import load_gains
+    from ground_tools.fixed_time import report
+
+    print(report(load_gains(args.gains)))
     return 0
 
 
@@ -98,6 +107,11 @@ def build_parser() -> argparse.ArgumentParser:
     rep.add_argument(
         "--json", type=Path, metavar="FILE", help="write the metrics as JSON (SI units)"
     )
+    rep.add_argument(
+        "--disturbance",
+        choices=sorted(NAMES),
+        help="override the scenario's disturbance (default: eq. 57 or 58)",
+    )
     rep.add_argument("--out", type=Path, metavar="DIR", help="save each run's time series (NPZ)")
     rep.add_argument(
         "--gains",
@@ -118,6 +132,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="the simulated vehicle (default AUV2000)",
     )
     rep.set_defaults(func=_cmd_reproduce)
+
+    ft = sub.add_parser(
+        "fixed-time",
+        help="does the manifold converge in fixed time with these gains? (Theorem 1)",
+        description="Exact settling times of the manifold's integer-order error dynamics for a "
+        "gain set, and the paper's eq. 39 bound for the same gains.",
+    )
+    ft.add_argument("--gains", type=Path, metavar="FILE", help="gains file (default Table 1)")
+    ft.set_defaults(func=_cmd_fixed_time)
 
     man = sub.add_parser(
         "manoeuvre",

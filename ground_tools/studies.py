@@ -64,6 +64,7 @@ class StudySpec:
     duration_s: float
     dt_s: float
     seed: int
+    disturbance: str | None = None  # default: the scenario's own (eq. 57 or 58)
 
 
 def subcases(scenario: int) -> tuple[int, ...]:
@@ -81,7 +82,7 @@ def run_one(
     progress: Callable[[float], None] | None = None,
 ) -> RunRecord:
     """One closed-loop run of a scenario with one method."""
-    dist = make_disturbance(f"scenario{spec.scenario}", seed=spec.seed)
+    dist = make_disturbance(spec.disturbance or f"scenario{spec.scenario}", seed=spec.seed)
     controller = make_controller(method=method, gains=gains, model=model, dt=spec.dt_s)
     return run_closed_loop(
         plant_params=plant_params,
@@ -157,6 +158,7 @@ def run_study(
         "duration_s": spec.duration_s,
         "dt_s": spec.dt_s,
         "seed": spec.seed,
+        "disturbance": spec.disturbance or f"scenario{spec.scenario}",
         "runs": runs,
     }
 
@@ -180,7 +182,7 @@ def format_report(doc: dict[str, Any]) -> str:
     scenario = doc["scenario"]
     lines.append(
         f"Scenario {scenario}, {doc['duration_s']:g} s at dt = {doc['dt_s']:g} s, "
-        f"seed {doc['seed']}"
+        f"seed {doc['seed']}, disturbance {doc['disturbance']}"
     )
     if scenario == 2:
         methods = [r["method"] for r in runs]
@@ -257,6 +259,7 @@ def reproduce(
     duration_s: float,
     dt_s: float,
     seed: int,
+    disturbance: str | None = None,
     plant_params: VehicleParams,
     gains: Gains,
     model: VehicleParams,
@@ -269,7 +272,7 @@ def reproduce(
     for m in methods:
         if m not in METHODS:
             raise ValueError(f"unknown method {m!r}; choose from {', '.join(METHODS)}")
-    spec = StudySpec(scenario, tuple(methods), duration_s, dt_s, seed)
+    spec = StudySpec(scenario, tuple(methods), duration_s, dt_s, seed, disturbance)
     bar = ProgressBar(len(spec.methods) * len(subcases(scenario)))
     t0 = time.perf_counter()
     doc = run_study(

@@ -96,3 +96,23 @@ def test_reproduce_rejects_bad_input() -> None:
     assert res.returncode == 2
     assert "unknown method 'pid'" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+def test_fixed_time_travel_times_against_closed_forms() -> None:
+    from ground_tools.fixed_time import paper_bound_eq39, travel_time
+
+    # e_dot = -x e^k alone (x2 = 0): T = (e0^(1-k) - e1^(1-k)) / (x (1 - k)).
+    for k in (0.6, 5 / 3):
+        exact = (2.0 ** (1 - k) - 0.01 ** (1 - k)) / (1.5 * (1 - k))
+        assert travel_time(2.0, 0.01, 1.5, 0.0, k, 3.0) == pytest.approx(exact, rel=1e-6)
+    assert travel_time(1.0, 0.0, 1.5, 3.0, 0.6, 11 / 3) == pytest.approx(
+        travel_time(1.0, 1e-12, 1.5, 3.0, 0.6, 11 / 3) + 1e-12**0.4 / (1.5 * 0.4), rel=1e-9
+    )
+    assert travel_time(1.0, 0.0, 1.5, 3.0, 5 / 3, 11 / 3) == float("inf")
+    # With the lemma's exponents the time to zero is bounded whatever e0 (fixed time) ...
+    t_big = travel_time(1e6, 0.0, 1.5, 3.0, 0.6, 11 / 3)
+    assert t_big < 2.0 and t_big == pytest.approx(travel_time(1e3, 0.0, 1.5, 3.0, 0.6, 11 / 3),
+                                                  rel=1e-3)  # fmt: skip
+    # ... and within the paper's eq. 39 bound, which is negative (void) for Table 1.
+    assert t_big <= paper_bound_eq39(1.5, 3.0, 3, 5, 11, 3)
+    assert paper_bound_eq39(1.5, 3.0, 5, 3, 11, 3) < 0
