@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/auv-ground manoeuvre
+	$(BIN)/auv-ground reproduce --scenario 2
 
 test: lint
 	$(BIN)/python -m pytest
