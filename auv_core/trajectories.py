@@ -16,6 +16,7 @@ import math
 from dataclasses import dataclass
 from typing import Protocol
 
+import numba
 import numpy as np
 
 from auv_core.kinematics import FloatArray
@@ -46,14 +47,16 @@ def sample_series(ref: Reference, times: FloatArray) -> tuple[FloatArray, FloatA
     return eta_d, eta_d_dot, p_ddot
 
 
-def tangent_attitude(v_n: FloatArray, a_n: FloatArray) -> tuple[float, float, float, float]:
-    """(theta, psi, theta_dot, psi_dot) of the tangent to a path with velocity v_n, accel a_n.
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def tangent_angles(
+    vn: float, ve: float, vd: float, an: float, ae: float, ad: float
+) -> tuple[float, float, float, float]:
+    """(theta, psi, theta_dot, psi_dot) of the tangent to a path with NED velocity and accel.
 
     theta = -atan2(v_D, |v_NE|) (nose up positive, z down), psi = atan2(v_E, v_N); the rates are
     the exact derivatives, so no angle is ever differenced (and psi never wraps in a rate).
+    Compiled, so the compiled controller calls the very same function.
     """
-    vn, ve, vd = float(v_n[0]), float(v_n[1]), float(v_n[2])
-    an, ae, ad = float(a_n[0]), float(a_n[1]), float(a_n[2])
     h2 = vn * vn + ve * ve
     h = math.sqrt(h2)
     psi = math.atan2(ve, vn)
@@ -63,6 +66,14 @@ def tangent_attitude(v_n: FloatArray, a_n: FloatArray) -> tuple[float, float, fl
     denom = h2 + vd * vd
     theta_dot = -(h * ad - vd * h_dot) / denom if denom > 1e-12 else 0.0
     return theta, psi, theta_dot, psi_dot
+
+
+def tangent_attitude(v_n: FloatArray, a_n: FloatArray) -> tuple[float, float, float, float]:
+    """:func:`tangent_angles` for velocity and acceleration vectors (3,)."""
+    out: tuple[float, float, float, float] = tangent_angles(
+        float(v_n[0]), float(v_n[1]), float(v_n[2]), float(a_n[0]), float(a_n[1]), float(a_n[2])
+    )
+    return out
 
 
 @dataclass(frozen=True)

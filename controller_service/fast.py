@@ -20,7 +20,7 @@ from auv_core import kernels
 from auv_core.fractional import FastFractional, soe_step
 from auv_core.kinematics import FloatArray
 from auv_core.params import VehicleParams
-from auv_core.trajectories import ReferenceSample
+from auv_core.trajectories import ReferenceSample, tangent_angles
 from controller_service.config import METHODS, Gains
 from controller_service.controller import N_OUT, Controller, ControlOutput, output_from_row
 
@@ -119,21 +119,6 @@ def _clip(x: float, lo: float, hi: float) -> float:
 
 
 @_jit
-def _tangent(
-    vn: float, ve: float, vd: float, an: float, ae: float, ad: float
-) -> tuple[float, float, float, float]:
-    h2 = vn * vn + ve * ve
-    h = math.sqrt(h2)
-    psi = math.atan2(ve, vn)
-    theta = -math.atan2(vd, h)
-    psi_dot = (vn * ae - ve * an) / h2 if h2 > 1e-12 else 0.0
-    h_dot = (vn * an + ve * ae) / h if h > 1e-9 else 0.0
-    denom = h2 + vd * vd
-    theta_dot = -(h * ad - vd * h_dot) / denom if denom > 1e-12 else 0.0
-    return theta, psi, theta_dot, psi_dot
-
-
-@_jit
 def _outer(
     eta: FloatArray,
     nu: FloatArray,
@@ -188,7 +173,7 @@ def _outer(
             corr_dot[i] = (cmax / norm) * (corr_dot[i] - corr[i] * dot / norm**2)
             corr[i] = corr[i] * (cmax / norm)
     vn, ve, vd = eta_d_dot[0] + corr[0], eta_d_dot[1] + corr[1], eta_d_dot[2] + corr[2]
-    theta_c, psi_c, theta_c_dot, psi_c_dot = _tangent(
+    theta_c, psi_c, theta_c_dot, psi_c_dot = tangent_angles(
         vn, ve, vd, p_ddot[0] + corr_dot[0], p_ddot[1] + corr_dot[1], p_ddot[2] + corr_dot[2]
     )
     if abs(theta_c) > cfg[C_THETAMAX]:
