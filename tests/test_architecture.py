@@ -11,7 +11,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # auv_core is the shared, pure model: no I/O, no concurrency, no telemetry.
 CORE_FORBIDDEN = {"pymavlink", "rerun", "socket", "threading", "asyncio", "subprocess"}
-CORE_LINK_ALLOWED = {"pymavlink"}  # only under auv_core/link/ (the MAVLink adapter)
+# auv_core/link/ is the wire seam (DESIGN.md §2): MAVLink endpoints need pymavlink and sockets.
+CORE_LINK_ALLOWED = {"pymavlink", "socket"}
 
 
 def _python_files(package: str) -> list[Path]:
@@ -107,3 +108,15 @@ def test_simulator_and_controller_are_independent(package: str, other: str) -> N
         if other in imported_top_level(path)
     }
     assert not offenders, offenders
+
+
+def test_pymavlink_is_imported_only_by_the_wire_seam() -> None:
+    offenders = [
+        str(path.relative_to(ROOT))
+        for package in ("auv_core", "vehicle_sim", "controller_service", "ground_tools")
+        for path in _python_files(package)
+        if "pymavlink" in imported_top_level(path)
+        and path.relative_to(ROOT).parts[:2] != ("auv_core", "link")
+    ]
+    assert not offenders, offenders
+    assert "pymavlink" in imported_top_level(ROOT / "auv_core" / "link" / "codec.py")

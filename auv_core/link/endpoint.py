@@ -1,0 +1,164 @@
+"""UDP endpoints carrying MAVLink 2, with one receive loop that dispatches every message.
+
+An endpoint either listens on a known address (the simulator's vehicle port, the controller's
+ground port) and replies to every peer it has heard, or talks to one known peer from an
+ephemeral port. ``poll`` reads whatever has arrived, parses it and returns every message with
+its sender: nothing is filtered by type, so nothing is dropped (DESIGN.md §4).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import select
+import socket
+import time
+from dataclasses import dataclass, field
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+
+Address = tuple[str, int]
+_MAX_DATAGRAM = 65535
+
+
+def parse_address(text: str) -> Address:
+    """'HOST:PORT' -> (host, port), with a clear error."""
+    host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ValueError(f"address must be HOST:PORT, got {text!r}")
+    return host, int(port)
+
+
+@dataclass
+class Peer:
+    address: Address
+    last_heard: float  # wall clock (time.monotonic)
+    sysid: int
+    compid: int
+
+
+@dataclass
+class Endpoint:
+    """A MAVLink-over-UDP endpoint (see module docstring)."""
+
+    sysid: int
+    compid: int
+    sock: socket.socket
+    target: Address | None = None  # the one peer of a connecting endpoint
+    peers: dict[Address, Peer] = field(default_factory=dict)
+    received: int = 0
+    bad_packets: int = 0
+
+    def __post_init__(self) -> None:
+        self._mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
+        self._parsers: dict[Address, mavlink.MAVLink] = {}
+
+    @classmethod
+    def listen(cls, address: Address, *, sysid: int, compid: int) -> Endpoint:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind(address)
+        sock.setblocking(False)
+        return cls(sysid=sysid, compid=compid, sock=sock)
+
+    @classmethod
+    def connect(cls, address: Address, *, sysid: int, compid: int) -> Endpoint:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.bind(("127.0.0.1" if address[0] in ("127.0.0.1", "localhost") else "", 0))
+        sock.setblocking(False)
+        return cls(sysid=sysid, compid=compid, sock=sock, target=address)
+
+    @property
+    def local_address(self) -> Address:
+        host, port = self.sock.getsockname()[:2]
+        return str(host), int(port)
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def pack(self, msg: mavlink.MAVLink_message) -> bytes:
+        return bytes(msg.pack(self._mav))
+
+    def send(self, msg: mavlink.MAVLink_message, to: Address | None = None) -> None:
+        """Send to ``to``, else to the target, else to every peer heard."""
+        self.send_many([msg], to)
+
+    def send_many(self, msgs: list[mavlink.MAVLink_message], to: Address | None = None) -> None:
+        """Send several messages in one datagram (one wake-up of the receiver, not several)."""
+        data = b"".join(self.pack(m) for m in msgs)
+        if to is not None:
+            self._sendto(data, to)
+        elif self.target is not None:
+            self._sendto(data, self.target)
+        else:
+            for addr in list(self.peers):
+                self._sendto(data, addr)
+
+    def _sendto(self, data: bytes, addr: Address) -> None:
+        # A peer that went away (ICMP port unreachable) must not take the sender down; the
+        # watchdog reports the silence.
+        with contextlib.suppress(OSError):
+            self.sock.sendto(data, addr)
+
+    def poll(self, timeout: float) -> list[tuple[mavlink.MAVLink_message, Address]]:
+        """Wait up to ``timeout`` s for datagrams; return every message parsed, with sender."""
+        out: list[tuple[mavlink.MAVLink_message, Address]] = []
+        ready, _, _ = select.select([self.sock], [], [], max(0.0, timeout))
+        if not ready:
+            return out
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(_MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                break
+            addr = (str(addr[0]), int(addr[1]))
+            parser = self._parsers.get(addr)
+            if parser is None:
+                parser = self._parsers[addr] = mavlink.MAVLink(None)
+                parser.robust_parsing = True
+            try:
+                msgs = parser.parse_buffer(data) or []
+            except mavlink.MAVError:
+                self.bad_packets += 1
+                continue
+            now = time.monotonic()
+            for msg in msgs:
+                if msg.get_type() == "BAD_DATA":
+                    self.bad_packets += 1
+                    continue
+                self.received += 1
+                peer = self.peers.get(addr)
+                if peer is None:
+                    peer = self.peers[addr] = Peer(addr, now, msg.get_srcSystem(),
+                                                   msg.get_srcComponent())  # fmt: skip
+                peer.last_heard = now
+                out.append((msg, addr))
+        return out
+
+
+class Watchdog:
+    """Tracks when a link was last heard and says once when it goes silent or comes back."""
+
+    def __init__(self, timeout_s: float) -> None:
+        self.timeout_s = timeout_s
+        self.last_heard: float | None = None
+        self.lost = False
+
+    def heard(self, now: float) -> bool:
+        """Record traffic; True if the link had been reported lost (it is back)."""
+        self.last_heard = now
+        if self.lost:
+            self.lost = False
+            return True
+        return False
+
+    def check(self, now: float) -> bool:
+        """True once, when the link has just been silent for longer than the timeout."""
+        if self.last_heard is None or self.lost:
+            return False
+        if now - self.last_heard > self.timeout_s:
+            self.lost = True
+            return True
+        return False
