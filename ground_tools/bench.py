@@ -93,6 +93,13 @@ def run_bench(*, json_path: Path | None, quick: bool = False) -> dict[str, Any]:
             duration_s=100.0 if quick else 1000.0, rss_duration_s=1100.0 if quick else 10_000.0
         )
     )
+    results.update(
+        bench_transport(
+            cycles=1000 if quick else 5000,
+            lockstep_s=10.0 if quick else 60.0,
+            realtime_s=3.0 if quick else 10.0,
+        )
+    )
     results["machine_cores"] = _cores()
     results["quick"] = quick
     width = max(len(k) for k in results)
@@ -188,4 +195,53 @@ def bench_closed_loop(*, duration_s: float = 1000.0, rss_duration_s: float = 10_
         "closed_loop_realtime_factor": closed_loop_rtf,
         "closed_loop_rss_growth_mb": rss_end - rss_start,
         "closed_loop_rss_window_s": rss_duration_s - 1000.0,
+    }
+
+
+def bench_transport(
+    *, cycles: int = 5000, lockstep_s: float = 60.0, realtime_s: float = 10.0
+) -> dict:
+    """The MAVLink floor (echo), the full lockstep stack, and real time at 100 Hz."""
+    import subprocess
+    import sys
+    import tempfile
+
+    from auv_core.link.echo import drive
+    from auv_core.link.endpoint import Endpoint
+    from ground_tools.run import RunSpec, run_processes, same_core
+
+    # The echo runs pinned to one core exactly as `auv-ground run` pins the lockstep pair.
+    ep = Endpoint.listen(("127.0.0.1", 0), sysid=1, compid=200)
+    pin = same_core()
+    if pin is not None:
+        pin()
+    echo = subprocess.Popen(
+        [sys.executable, "-m", "auv_core.link.echo", "--connect",
+         f"127.0.0.1:{ep.local_address[1]}", "--cycles", str(cycles)],
+        preexec_fn=pin,
+    )  # fmt: skip
+    times = drive(ep, cycles)
+    echo.wait(timeout=30)
+    ep.close()
+    import os
+
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+    echo_us = float(np.mean(times) * 1e6)
+
+    with tempfile.TemporaryDirectory() as tmp:
+        lock = run_processes(RunSpec(2, 1, "aftfontsmc", lockstep_s, realtime=False), Path(tmp),
+                             quiet=True)  # fmt: skip
+    with tempfile.TemporaryDirectory() as tmp:
+        real = run_processes(RunSpec(2, 1, "aftfontsmc", realtime_s, realtime=True), Path(tmp),
+                             quiet=True)  # fmt: skip
+    cycle = float(lock["lockstep_cycle_us"])
+    return {
+        "mavlink_echo_cycle_us": echo_us,
+        "lockstep_cycle_us": cycle,
+        "lockstep_vs_echo_ratio": cycle / echo_us,
+        "lockstep_realtime_factor": 0.01 / (cycle * 1e-6),
+        "realtime_latency_ms_p50": real["latency_ms_p50"],
+        "realtime_latency_ms_p99": real["latency_ms_p99"],
+        "realtime_period_jitter_ms_p99": real["period_jitter_ms_p99"],
     }

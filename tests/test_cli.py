@@ -32,9 +32,22 @@ def _run(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]
 @pytest.mark.parametrize(
     ("program", "words"),
     [
-        ("auv-sim", ["--open-loop", "--truth-log", "--scenario", "--initial-state", "radians"]),
-        ("auv-controller", ["sliding mode controller", "Not built yet"]),
-        ("auv-ground", ["bench", "manoeuvre"]),
+        (
+            "auv-sim",
+            [
+                "--open-loop",
+                "--truth-log",
+                "--scenario",
+                "--initial-state",
+                "radians",
+                "--listen",
+                "--lockstep",
+                "--realtime",
+                "--control-rate",
+            ],
+        ),
+        ("auv-controller", ["sliding mode controller", "--vehicle", "--ground", "--autostart"]),
+        ("auv-ground", ["bench", "manoeuvre", "reproduce", "run", "fixed-time"]),
     ],
 )
 def test_help_explains(program: str, words: list[str]) -> None:
@@ -91,7 +104,7 @@ def test_sim_clips_out_of_range_commands_and_says_so(tmp_path: Path) -> None:
         (["--open-loop", "0,0,0,0", "--initial-state", "0,0,0,0,1.5708,0"], "90 deg"),
         (["--open-loop", "0,0,0,0", "--vehicle", "/nonexistent.toml"], "cannot read"),
         (["--open-loop", "0,0,0,0", "--truth-log", "x.txt", "--duration", "0.1"], ".csv or .npz"),
-        ([], "--open-loop"),
+        (["--listen", "localhost"], "HOST:PORT"),
     ],
 )
 def test_sim_bad_input_is_a_clear_error(args: list[str], message: str, tmp_path: Path) -> None:

@@ -11,17 +11,21 @@ from pathlib import Path
 import numpy as np
 
 from auv_core.kinematics import SingularAttitudeError
-from auv_core.params import ParameterError, load_vehicle_params
+from auv_core.link.endpoint import parse_address
+from auv_core.params import ParameterError, VehicleParams, load_vehicle_params
+from auv_core.trajectories import scenario_initial_eta
 from vehicle_sim import plant
-from vehicle_sim.disturbances import NAMES, make_disturbance
+from vehicle_sim.disturbances import NAMES, Disturbance, make_disturbance
 from vehicle_sim.truthlog import COLUMNS, write_table
 
 DESCRIPTION = """\
 Simulate the 6-DOF AUV2000 (Fossen model, moving-mass roll/pitch actuators, rudder,
 propeller, ocean disturbances of the paper's eq. 57/58).
 
-Today it runs open loop from the command line (--open-loop) and writes the ground truth.
-The MAVLink vehicle link (--listen, lockstep and real time) arrives with its own issue.
+By default it serves the MAVLink vehicle link on --listen: it publishes ATTITUDE and
+LOCAL_POSITION_NED once per control period and applies the HIL_ACTUATOR_CONTROLS that answer
+them, in lockstep (as fast as the controller answers; the default) or in real time. Without a
+controller it can also run open loop (--open-loop), with no network.
 Units: SI, angles in radians; eta = x,y,z (NED, m), phi,theta,psi (rad).
 """
 
@@ -63,9 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--initial-state",
         type=lambda s: _floats(s, 6, "--initial-state"),
-        default=[0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
         metavar="x,y,z,phi,theta,psi",
-        help="initial eta (m, rad); the vehicle starts at rest (default all zero)",
+        help="initial eta (m, rad); the vehicle starts at rest (default: the scenario's, or 0)",
     )
     parser.add_argument(
         "--open-loop",
@@ -74,7 +77,31 @@ def build_parser() -> argparse.ArgumentParser:
         help="run without a controller under this constant normalized command in [-1, 1]:\n"
         "thrust, rudder, x_G, y_G",
     )
-    parser.add_argument("--dt", type=float, default=0.01, help="step (s), default 0.01")
+    parser.add_argument(
+        "--listen",
+        default="127.0.0.1:14560",
+        metavar="HOST:PORT",
+        help="vehicle link address (default 127.0.0.1:14560)",
+    )
+    timing = parser.add_mutually_exclusive_group()
+    timing.add_argument(
+        "--lockstep", dest="lockstep", action="store_true", default=True,
+        help="advance only on the controller's reply (default)",
+    )  # fmt: skip
+    timing.add_argument(
+        "--realtime", dest="lockstep", action="store_false", help="follow the wall clock"
+    )
+    parser.add_argument(
+        "--control-rate", type=float, default=100.0, metavar="HZ",
+        help="state messages per simulated second (default 100)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--stats-json", type=Path, metavar="FILE",
+        help="write cycle count, timing, latency and jitter figures here at the end",
+    )  # fmt: skip
+    parser.add_argument(
+        "--dt", type=float, default=0.01, help="integration step (s), at most the control period"
+    )
     parser.add_argument("--duration", type=float, default=100.0, help="run length (s), default 100")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random disturbance term")
     parser.add_argument(
@@ -83,13 +110,44 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _serve(
+    args: argparse.Namespace,
+    params: VehicleParams,
+    dist: Disturbance,
+    eta0: tuple[float, ...],
+    parser: argparse.ArgumentParser,
+) -> int:
+    from vehicle_sim.node import SimConfig, SimNode
+
+    if not (math.isfinite(args.control_rate) and args.control_rate > 0):
+        parser.error("--control-rate must be positive")
+    if args.dt > 1.0 / args.control_rate + 1e-12:
+        parser.error("--dt must not exceed the control period 1/--control-rate")
+    try:
+        listen = parse_address(args.listen)
+        node = SimNode(
+            SimConfig(
+                listen=listen,
+                params=params,
+                disturbance=dist,
+                initial_eta=eta0,
+                lockstep=args.lockstep,
+                dt=args.dt,
+                control_rate_hz=args.control_rate,
+                duration_s=args.duration,
+                truth_log=args.truth_log,
+                stats_json=args.stats_json,
+            )
+        )
+    except (ValueError, OSError) as exc:
+        print(f"auv-sim: error: {exc}", file=sys.stderr)
+        return 2
+    return node.run()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.open_loop is None:
-        parser.error(
-            "the MAVLink vehicle link is not built yet; run open loop with --open-loop T,R,XG,YG"
-        )
     if not (math.isfinite(args.dt) and args.dt > 0):
         parser.error("--dt must be positive")
     if args.truth_log is not None and args.truth_log.suffix.lower() not in (".csv", ".npz"):
@@ -101,10 +159,15 @@ def main(argv: list[str] | None = None) -> int:
         params = load_vehicle_params(args.vehicle)
         name = args.disturbance or SCENARIO_DISTURBANCE.get(args.scenario, "none")
         dist = make_disturbance(name, seed=args.seed, current_n=args.current)
-        state = plant.initial_state(eta=args.initial_state)
+        eta0 = args.initial_state
+        if eta0 is None:
+            eta0 = scenario_initial_eta(args.scenario) if args.scenario else [0.0] * 6
+        state = plant.initial_state(eta=eta0)
     except (ParameterError, ValueError) as exc:
         print(f"auv-sim: error: {exc}", file=sys.stderr)
         return 2
+    if args.open_loop is None:
+        return _serve(args, params, dist, tuple(eta0), parser)
 
     rows = np.empty((n + 1, len(COLUMNS)))
     wall0 = time.perf_counter()

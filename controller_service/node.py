@@ -1,0 +1,226 @@
+"""The controller process: the control law between the vehicle link and the ground link.
+
+Vehicle link: it sends HEARTBEAT to the simulator (so the simulator learns where to answer), and
+for every state (ATTITUDE + LOCAL_POSITION_NED with the same time_boot_ms) it sends exactly one
+HIL_ACTUATOR_CONTROLS echoing that time. A state it has already answered (a resend) gets the
+same answer again without stepping the law twice, so lockstep runs are repeatable bit for bit.
+Disarmed, it answers with zeros. A state with NaN or infinity gets the safe output and is
+reported. If the vehicle link falls silent the controller says so, once, and keeps serving the
+ground link.
+
+Ground link: it listens, sends HEARTBEAT at 1 Hz to every ground peer heard, and forwards
+ATTITUDE and LOCAL_POSITION_NED to them at ``telemetry_hz`` of simulated time. Missions,
+commands and parameters come with their own issue.
+"""
+
+from __future__ import annotations
+
+import math
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+
+from auv_core.kinematics import FloatArray
+from auv_core.link.codec import (
+    CommandSample,
+    decode_state,
+    encode_command,
+    encode_state,
+    heartbeat,
+    statustext,
+    us_of_ms,
+)
+from auv_core.link.endpoint import Address, Endpoint, Watchdog
+from auv_core.trajectories import Reference
+from controller_service.controller import N_OUT, OUT_SLICES
+
+SYSID, COMPID = 1, 1
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 3, 4, 5
+
+#: Flight-log arrays: name -> width (t is 1).
+FLIGHT_LOG = {
+    "t": 1,
+    "eta": 6,
+    "eta_d": 6,
+    "nu": 6,
+    **{k: b - a for k, (a, b) in OUT_SLICES.items()},
+}
+
+
+@dataclass(frozen=True)
+class NodeConfig:
+    vehicle: Address
+    ground: Address
+    reference: Reference | None  # what to follow once armed
+    autostart: bool
+    flight_log: Path | None
+    lockstep: bool = True
+    link_timeout_s: float = 1.0
+    telemetry_hz: float = 10.0
+
+
+class ControllerNode:
+    def __init__(self, cfg: NodeConfig, controller: Any, log: Any = sys.stderr) -> None:
+        self.cfg, self.controller, self.log = cfg, controller, log
+        self.vehicle = Endpoint.connect(cfg.vehicle, sysid=SYSID, compid=COMPID)
+        self.ground = Endpoint.listen(cfg.ground, sysid=SYSID, compid=COMPID)
+        self.armed = cfg.autostart and cfg.reference is not None
+        self.watchdog = Watchdog(cfg.link_timeout_s)
+        self.stop = False
+        self._pending: dict[int, dict[str, Any]] = {}
+        self._last_answer: tuple[int, Any] | None = None
+        self._rows: list[FloatArray] = []
+        self._row = np.zeros(N_OUT)
+        self._last_hb = -math.inf
+        self._last_tel_ms = -(10**12)
+        self.invalid_states = 0
+
+    def say(self, text: str, severity: int = 6) -> None:
+        print(f"auv-controller: {text}", file=self.log, flush=True)
+        self.ground.send(statustext(text, severity))
+
+    def _signal(self, signum: int, frame: FrameType | None) -> None:
+        del frame
+        self.stop = True
+        print(f"auv-controller: {signal.Signals(signum).name}, stopping", file=self.log,
+              flush=True)  # fmt: skip
+
+    def _warm_up(self) -> None:
+        """Load the compiled law before the first state arrives, on a throwaway twin."""
+        if self.cfg.reference is None:
+            return
+        twin = type(self.controller)(
+            method=self.controller.method, gains=self.controller.gains,
+            model=self.controller.model, dt=self.controller.dt,
+        )  # fmt: skip
+        twin.step_into(self.cfg.reference.sample(0.0), np.zeros(6), np.zeros(6), np.zeros(N_OUT))
+
+    def run(self) -> int:
+        self._warm_up()
+        signal.signal(signal.SIGINT, self._signal)
+        signal.signal(signal.SIGTERM, self._signal)
+        g = self.ground.local_address
+        print(
+            f"auv-controller: vehicle link to {self.cfg.vehicle[0]}:{self.cfg.vehicle[1]}, "
+            f"ground link on {g[0]}:{g[1]}, {'armed' if self.armed else 'disarmed'}",
+            file=self.log,
+            flush=True,
+        )
+        while not self.stop:
+            now = time.monotonic()
+            if now - self._last_hb >= 1.0:
+                self._last_hb = now
+                state = MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
+                hb = heartbeat(armed=self.armed, state=state)
+                self.vehicle.send(hb)
+                self.ground.send(hb)
+            for msg, _addr in self.vehicle.poll(0.005):
+                self._vehicle_message(msg)
+            for msg, addr in self.ground.poll(0.0):
+                self._ground_message(msg, addr)
+            if self.watchdog.check(time.monotonic()):
+                self.say("vehicle link lost: no state for "
+                         f"{self.cfg.link_timeout_s:g} s", severity=2)  # fmt: skip
+        self._finish()
+        return 0
+
+    def _ground_message(self, msg: Any, addr: Address) -> None:
+        del msg, addr  # the ground protocols (missions, commands, parameters) come later
+
+    def _vehicle_message(self, msg: Any) -> None:
+        kind = msg.get_type()
+        if kind not in ("ATTITUDE", "LOCAL_POSITION_NED"):
+            return
+        if self.watchdog.heard(time.monotonic()):
+            self.say("vehicle link back")
+        t_ms = int(msg.time_boot_ms)
+        if self._last_answer is not None and t_ms == self._last_answer[0]:
+            if kind == "LOCAL_POSITION_NED":
+                self.vehicle.send(self._last_answer[1])  # a resend: the same answer again
+            return
+        slot = self._pending.setdefault(t_ms, {})
+        slot[kind] = msg
+        if len(slot) < 2:
+            return
+        del self._pending[t_ms]
+        for old in [k for k in self._pending if k < t_ms]:
+            del self._pending[old]  # halves of states that will never complete
+        self._answer(t_ms, slot["ATTITUDE"], slot["LOCAL_POSITION_NED"])
+
+    def _answer(self, t_ms: int, att: Any, pos: Any) -> None:
+        state = decode_state(att, pos)
+        finite = bool(np.all(np.isfinite(state.eta)) and np.all(np.isfinite(state.nu)))
+        row = self._row
+        row[:] = 0.0
+        eta_d = np.full(6, np.nan)
+        if not finite:
+            self.invalid_states += 1
+            if self.invalid_states == 1 or self.invalid_states % 100 == 0:
+                self.say(f"invalid state at t = {t_ms / 1000:.2f} s: safe output "
+                         f"({self.invalid_states} so far)", severity=3)  # fmt: skip
+        elif self.armed and self.cfg.reference is not None:
+            ref = self.cfg.reference.sample(t_ms / 1000.0)
+            eta_d = ref.eta_d
+            self.controller.step_into(ref, state.eta, state.nu, row)
+        a, b = OUT_SLICES["command"]
+        answer = encode_command(
+            CommandSample(us_of_ms(t_ms), row[a:b].copy(), self.armed and finite, self.cfg.lockstep)
+        )
+        self.vehicle.send(answer)
+        self._last_answer = (t_ms, answer)
+        if self.cfg.flight_log is not None:
+            self._rows.append(np.concatenate([[t_ms / 1000.0], state.eta, eta_d, state.nu, row]))
+        if t_ms - self._last_tel_ms >= 1000.0 / self.cfg.telemetry_hz and self.ground.peers:
+            self._last_tel_ms = t_ms
+            self.ground.send_many(list(encode_state(state)))
+
+    def _finish(self) -> None:
+        if self.cfg.flight_log is not None:
+            write_flight_log(self.cfg.flight_log, np.array(self._rows).reshape(-1, _WIDTH))
+            print(f"auv-controller: wrote {len(self._rows)} rows to {self.cfg.flight_log}",
+                  file=self.log, flush=True)  # fmt: skip
+        self.vehicle.close()
+        self.ground.close()
+
+
+_WIDTH = sum(FLIGHT_LOG.values())
+
+
+def write_flight_log(path: Path, rows: FloatArray) -> None:
+    """Named arrays (NPZ) or one CSV with a header, written atomically."""
+    tmp = path.with_name(path.name + ".partial")
+    if path.suffix.lower() == ".csv":
+        header = []
+        for name, width in FLIGHT_LOG.items():
+            header += [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
+        np.savetxt(tmp, rows, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+    else:
+        arrays: dict[str, Any] = {}
+        col = 0
+        for name, width in FLIGHT_LOG.items():
+            arrays[name] = rows[:, col] if width == 1 else rows[:, col : col + width]
+            col += width
+        with tmp.open("wb") as fh:
+            np.savez(fh, **arrays)
+    tmp.replace(path)
+
+
+def read_flight_log(path: Path) -> dict[str, FloatArray]:
+    """The arrays of a flight log written by :func:`write_flight_log`."""
+    if path.suffix.lower() == ".csv":
+        rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    else:
+        with np.load(path) as data:
+            return {name: np.asarray(data[name]) for name in FLIGHT_LOG}
+    out: dict[str, FloatArray] = {}
+    col = 0
+    for name, width in FLIGHT_LOG.items():
+        out[name] = rows[:, col] if width == 1 else rows[:, col : col + width]
+        col += width
+    return out

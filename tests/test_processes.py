@@ -1,0 +1,204 @@
+"""The stack as processes: real auv-sim and auv-controller over real UDP sockets on 127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auv_core.link.codec import StateSample, decode_command, encode_state, heartbeat
+from auv_core.link.endpoint import Endpoint
+from controller_service.node import read_flight_log
+from ground_tools.run import free_udp_port
+from vehicle_sim.truthlog import read_table
+
+BIN = Path(sys.executable).parent
+
+
+def _ground(args: list[str], timeout: float = 600) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(BIN / "auv-ground"), *args], capture_output=True, text=True,
+                          timeout=timeout, check=False)  # fmt: skip
+
+
+def _wait_for(path: Path, text: str, timeout: float) -> float:
+    """Wall time until ``text`` appears in the log at ``path``."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        if path.exists() and text in path.read_text():
+            return time.monotonic() - t0
+        time.sleep(0.02)
+    raise AssertionError(f"{text!r} not in {path} after {timeout} s:\n{path.read_text()}")
+
+
+def test_lockstep_over_udp_matches_the_in_process_run(tmp_path: Path) -> None:
+    udp, local = tmp_path / "udp.json", tmp_path / "local.json"
+    res = _ground(["run", "--scenario", "2", "--method", "aftfontsmc", "--duration", "200",
+                   "--json", str(udp)])  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    res2 = _ground(["reproduce", "--scenario", "2", "--methods", "aftfontsmc", "--duration",
+                    "200", "--json", str(local)])  # fmt: skip
+    assert res2.returncode == 0, res2.stderr
+    a, b = json.loads(udp.read_text()), json.loads(local.read_text())
+    assert a["transport"] == "udp-lockstep" and a["cycles"] == 20000
+    assert a["lockstep_cycle_us"] > 0
+    ra, rb = a["runs"][0], b["runs"][0]
+    for metric in ("mae", "mse"):
+        assert ra[metric]["total"] == pytest.approx(rb[metric]["total"], rel=0.02), metric
+    # The runs really tracked (a broken link would give metres, not centimetres).
+    assert ra["final_position_error_m"] < 0.2
+
+
+def test_two_lockstep_runs_give_identical_flight_logs(tmp_path: Path) -> None:
+    logs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        res = _ground(["run", "--scenario", "2", "--duration", "20", "--out", str(out)])
+        assert res.returncode == 0, res.stderr
+        logs.append(read_flight_log(out / "flight.npz"))
+    assert len(logs[0]["t"]) == 2000
+    for key in logs[0]:
+        np.testing.assert_array_equal(logs[0][key], logs[1][key], err_msg=key)
+
+
+def _start(cmd: list[str], log: Path) -> subprocess.Popen[bytes]:
+    with log.open("w") as fh:
+        return subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)
+
+
+Proc = subprocess.Popen[bytes]
+
+
+def _pair(tmp_path: Path, *extra_sim: str) -> tuple[Proc, Proc, int, int]:
+    sim_port, ground_port = free_udp_port(), free_udp_port()
+    ctl = _start([str(BIN / "auv-controller"), "--vehicle", f"127.0.0.1:{sim_port}",
+                  "--ground", f"127.0.0.1:{ground_port}", "--scenario", "2", "--autostart",
+                  *(["--realtime"] if "--realtime" in extra_sim else [])],
+                 tmp_path / "ctl.log")  # fmt: skip
+    _wait_for(tmp_path / "ctl.log", "ground link on", 120)
+    sim = _start([str(BIN / "auv-sim"), "--listen", f"127.0.0.1:{sim_port}", "--scenario", "2",
+                  "--duration", "10000", "--truth-log", str(tmp_path / "truth.npz"),
+                  *extra_sim], tmp_path / "sim.log")  # fmt: skip
+    return sim, ctl, sim_port, ground_port
+
+
+def _cleanup(*procs: subprocess.Popen[bytes]) -> None:
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGTERM)
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+@pytest.mark.parametrize("mode", ["--lockstep", "--realtime"])
+def test_killing_the_controller_puts_the_vehicle_on_the_safe_output(
+    tmp_path: Path, mode: str
+) -> None:
+    sim, ctl, _, _ = _pair(tmp_path, mode)
+    try:
+        time.sleep(3.0)
+        assert sim.poll() is None and ctl.poll() is None
+        ctl.kill()
+        killed = time.monotonic()
+        phrase = "safe output"
+        waited = _wait_for(tmp_path / "sim.log", phrase, 5.0)
+        assert time.monotonic() - killed < 0.5 + 0.4  # 0.5 s of silence, plus log latency
+        del waited
+        time.sleep(0.5)
+        sim.send_signal(signal.SIGTERM)
+        assert sim.wait(timeout=20) == 0
+    finally:
+        _cleanup(sim, ctl)
+    truth = read_table(tmp_path / "truth.npz")  # written completely on SIGTERM
+    cmd = np.column_stack([truth["cmd_thrust"], truth["cmd_rudder"], truth["cmd_x_g"],
+                           truth["cmd_y_g"]])  # fmt: skip
+    active = np.flatnonzero(np.any(cmd != 0.0, axis=1))
+    assert len(active) > 100  # the controller drove the vehicle before it died
+    last = int(active[-1])
+    assert np.all(cmd[last + 1 :] == 0.0)  # zero thrust, rudder and masses centred ever after
+    assert len(cmd) - last > 10  # and the simulator carried on
+    t = truth["t_s"]
+    # The stale command was held for at most 0.5 s of simulated time (lockstep: none at all).
+    assert t[last + 1] - t[last] <= 0.5 + 1e-9
+
+
+def test_killing_the_simulator_leaves_the_ground_link_served(tmp_path: Path) -> None:
+    sim, ctl, _, ground_port = _pair(tmp_path, "--lockstep")
+    ground = Endpoint.connect(("127.0.0.1", ground_port), sysid=255, compid=190)
+    try:
+        time.sleep(2.0)
+        sim.kill()
+        sim.wait()
+        _wait_for(tmp_path / "ctl.log", "vehicle link lost", 3.0)
+        ground.send(heartbeat(armed=False, state=4))
+        beats = 0
+        deadline = time.monotonic() + 3.5
+        while time.monotonic() < deadline:
+            beats += sum(m.get_type() == "HEARTBEAT" for m, _ in ground.poll(0.1))
+        assert beats >= 2  # 1 Hz heartbeats continue after the vehicle link died
+        assert ctl.poll() is None
+    finally:
+        ground.close()
+        _cleanup(sim, ctl)
+
+
+def test_controller_answers_invalid_state_with_the_safe_output(tmp_path: Path) -> None:
+    sim_ep = Endpoint.listen(("127.0.0.1", 0), sysid=1, compid=200)
+    ground_port = free_udp_port()
+    ctl = _start([str(BIN / "auv-controller"), "--vehicle", f"127.0.0.1:{sim_ep.local_address[1]}",
+                  "--ground", f"127.0.0.1:{ground_port}", "--scenario", "2", "--autostart"],
+                 tmp_path / "ctl.log")  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        while not sim_ep.peers and time.monotonic() < deadline:
+            sim_ep.poll(0.1)
+        assert sim_ep.peers, "the controller never said hello"
+        answers = {}
+        for t_ms, x in ((0, 0.0), (10, float("nan"))):
+            eta = np.array([x, 0.0, 2.0, 0.0, 0.0, 0.0])
+            sim_ep.send_many(list(encode_state(StateSample(t_ms, eta, np.zeros(6)))))
+            deadline = time.monotonic() + 10
+            while t_ms not in answers and time.monotonic() < deadline:
+                for msg, _ in sim_ep.poll(0.1):
+                    if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
+                        c = decode_command(msg)
+                        answers[c.t_us // 1000] = c
+        assert answers[0].armed and np.any(answers[0].command != 0.0)  # a real command
+        assert not answers[10].armed
+        np.testing.assert_array_equal(answers[10].command, 0.0)
+        _wait_for(tmp_path / "ctl.log", "invalid state", 3.0)
+    finally:
+        sim_ep.close()
+        _cleanup(ctl)
+
+
+def test_realtime_run_follows_the_wall_clock(tmp_path: Path) -> None:
+    out = tmp_path / "rt.json"
+    t0 = time.monotonic()
+    res = _ground(["run", "--scenario", "2", "--duration", "3", "--realtime", "--json", str(out)])
+    assert res.returncode == 0, res.stderr
+    doc = json.loads(out.read_text())
+    assert doc["transport"] == "udp-realtime" and doc["cycles"] == 300
+    assert time.monotonic() - t0 >= 3.0  # it took at least the simulated time
+    assert doc["latency_ms_p50"] is not None and doc["latency_ms_p50"] < 10.0
+    # Every command arrived within its period, so the run tracks as the in-process one does.
+    local = tmp_path / "local.json"
+    res2 = _ground(["reproduce", "--scenario", "2", "--methods", "aftfontsmc", "--duration", "3",
+                    "--json", str(local)])  # fmt: skip
+    assert res2.returncode == 0, res2.stderr
+    ref = json.loads(local.read_text())["runs"][0]
+    assert doc["runs"][0]["mae"]["total"] == pytest.approx(ref["mae"]["total"], rel=0.05)
+
+
+def test_run_reports_a_dead_child_clearly(tmp_path: Path) -> None:
+    res = _ground(["run", "--scenario", "2", "--duration", "5", "--model", "/nonexistent.toml"])
+    assert res.returncode != 0
+    assert "auv-controller exited" in res.stderr
+    assert "Traceback" not in res.stderr

@@ -1,0 +1,271 @@
+"""The simulator process: the plant behind a MAVLink vehicle link (DESIGN.md §4).
+
+Lockstep: publish the state at t_k, wait for the HIL_ACTUATOR_CONTROLS that echoes t_k, step,
+repeat, as fast as the two processes can exchange messages. The state is resent every
+``resend_s`` while no reply comes; until a controller has answered once the simulator waits
+(simulated time stands still, so a controller that is slow to start changes nothing); once one
+has answered, a silence longer than ``stale_s`` of wall time puts the plant on the safe output
+(zero thrust, rudder and moving masses centred) and the simulator carries on at wall-clock pace,
+one period per period, until the controller answers again. Real time: the same exchange paced
+by the wall clock; the last command is held, and goes to the safe output when it is older than
+``stale_s``. SIGINT and SIGTERM end the run cleanly; the truth log is written either way.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+
+from auv_core.kinematics import FloatArray, SingularAttitudeError
+from auv_core.link.codec import (
+    StateSample,
+    decode_command,
+    encode_state,
+    heartbeat,
+    ms_of,
+    statustext,
+    us_of_ms,
+)
+from auv_core.link.endpoint import Address, Endpoint
+from auv_core.params import VehicleParams
+from vehicle_sim import plant
+from vehicle_sim.disturbances import Disturbance
+from vehicle_sim.truthlog import COLUMNS, write_table
+
+SAFE_COMMAND = np.zeros(4)
+SYSID, COMPID = 1, 200  # the simulated vehicle's hardware, not the autopilot (1/1)
+MAV_STATE_ACTIVE = 4
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    listen: Address
+    params: VehicleParams
+    disturbance: Disturbance
+    initial_eta: tuple[float, ...]
+    lockstep: bool
+    dt: float  # integration step (s)
+    control_rate_hz: float
+    duration_s: float
+    truth_log: Path | None
+    stats_json: Path | None = None
+    resend_s: float = 0.05
+    stale_s: float = 0.5
+
+
+class SimNode:
+    """Owns the socket, the clock and the loop; the physics is vehicle_sim.plant."""
+
+    def __init__(self, cfg: SimConfig, log: Any = sys.stderr) -> None:
+        self.cfg = cfg
+        self.log = log
+        self.period = 1.0 / cfg.control_rate_hz
+        self.n = round(cfg.duration_s / self.period)
+        self.ep = Endpoint.listen(cfg.listen, sysid=SYSID, compid=COMPID)
+        self.stop = False
+        self.rows: list[FloatArray] = []
+        self.latency: list[float] = []
+        self.period_err: list[float] = []
+        self.safe_events = 0
+        self._last_hb = -math.inf
+        self._first_reply: float | None = None  # lockstep timing starts at the first answer
+
+    def say(self, text: str) -> None:
+        print(f"auv-sim: {text}", file=self.log, flush=True)
+        self.ep.send(statustext(text[:50]))
+
+    def _signal(self, signum: int, frame: FrameType | None) -> None:
+        del frame
+        self.stop = True
+        print(f"auv-sim: {signal.Signals(signum).name}, stopping", file=self.log, flush=True)
+
+    def _heartbeat(self, now: float) -> None:
+        if now - self._last_hb >= 1.0:
+            self._last_hb = now
+            self.ep.send(heartbeat(armed=False, state=MAV_STATE_ACTIVE))
+
+    def _publish(self, t_ms: int, state: plant.PlantState) -> None:
+        self.ep.send_many(list(encode_state(StateSample(t_ms, state.eta, state.nu))))
+
+    def _reply_for(self, t_us: int, timeout: float) -> FloatArray | None:
+        """Poll once for up to ``timeout``; the command echoing ``t_us``, if it came."""
+        found = None
+        for msg, _addr in self.ep.poll(timeout):
+            if msg.get_type() == "HIL_ACTUATOR_CONTROLS" and found is None:
+                cmd = decode_command(msg)
+                if cmd.t_us == t_us:
+                    found = cmd.command
+        return found
+
+    def run(self) -> int:
+        signal.signal(signal.SIGINT, self._signal)
+        signal.signal(signal.SIGTERM, self._signal)
+        mode = "lockstep" if self.cfg.lockstep else "real time"
+        print(
+            f"auv-sim: listening on {self.ep.local_address[0]}:{self.ep.local_address[1]}, "
+            f"{mode}, {self.cfg.duration_s:g} s at {self.cfg.control_rate_hz:g} Hz",
+            file=self.log,
+            flush=True,
+        )
+        state = plant.initial_state(eta=self.cfg.initial_eta)
+        # Load the compiled step now, not on the first exchange (it takes up to a second).
+        plant.step(state, SAFE_COMMAND, 0.0, self.period, self.cfg.params, self.cfg.disturbance,
+                   max_substep=self.cfg.dt)  # fmt: skip
+        status = 0
+        wall0 = time.monotonic()
+        try:
+            state = self._lockstep(state) if self.cfg.lockstep else self._realtime(state)
+        except SingularAttitudeError as exc:
+            print(f"auv-sim: stopped: {exc}", file=self.log, flush=True)
+            status = 1
+        end = time.monotonic()
+        self._finish(state, end - wall0, end - (self._first_reply or wall0))
+        return status
+
+    def _record(self, t: float, state: plant.PlantState, command: FloatArray) -> None:
+        row = np.empty(len(COLUMNS))
+        row[0], row[1:17], row[17:21] = t, state.x, command
+        self.rows.append(row)
+
+    def _step(self, k: int, state: plant.PlantState, command: FloatArray) -> plant.PlantState:
+        t = k * self.period
+        nxt = plant.step(state, command, t, self.period, self.cfg.params, self.cfg.disturbance,
+                         max_substep=self.cfg.dt)  # fmt: skip
+        self._record(t, state, nxt.command)
+        return nxt
+
+    def _lockstep(self, state: plant.PlantState) -> plant.PlantState:
+        heard = False
+        safe = False
+        waiting_said = time.monotonic()
+        k = 0
+        while k < self.n and not self.stop:
+            t_ms = ms_of(k * self.period)
+            t_us = us_of_ms(t_ms)
+            self._publish(t_ms, state)
+            sent = last_send = time.monotonic()
+            command = None
+            while command is None and not self.stop:
+                wait = self.period if safe else self.cfg.resend_s
+                command = self._reply_for(t_us, wait)
+                now = time.monotonic()
+                self._heartbeat(now)
+                if command is not None:
+                    self.latency.append(now - sent)
+                    if self._first_reply is None:
+                        self._first_reply = now
+                    if safe:
+                        safe = False
+                        self.say(f"controller back at t = {k * self.period:.2f} s")
+                    heard = True
+                    break
+                if safe:
+                    command = SAFE_COMMAND
+                    break
+                if heard and now - sent > self.cfg.stale_s:
+                    safe = True
+                    self.safe_events += 1
+                    self.say(f"no controller for {self.cfg.stale_s:g} s: safe output")
+                    command = SAFE_COMMAND
+                    break
+                if now - last_send >= self.cfg.resend_s:
+                    if not heard and now - waiting_said > 5.0:
+                        waiting_said = now
+                        self.say("waiting for a controller")
+                    self._publish(t_ms, state)
+                    last_send = now
+            if command is None:
+                break
+            state = self._step(k, state, command)
+            k += 1
+        return state
+
+    def _realtime(self, state: plant.PlantState) -> plant.PlantState:
+        command = SAFE_COMMAND
+        last_cmd = -math.inf
+        stale = True
+        start = time.monotonic()
+        k = 0
+        while k < self.n and not self.stop:
+            tick = start + k * self.period
+            now = time.monotonic()
+            if now < tick:
+                time.sleep(tick - now)
+            published = time.monotonic()
+            if k > 0:
+                self.period_err.append(published - tick)
+            t_ms = ms_of(k * self.period)
+            t_us = us_of_ms(t_ms)
+            self._publish(t_ms, state)
+            got = False
+            while not self.stop:
+                remaining = start + (k + 1) * self.period - time.monotonic()
+                if remaining <= 0:
+                    break
+                reply = self._reply_for(t_us, remaining) if not got else None
+                if reply is not None:
+                    got = True
+                    self.latency.append(time.monotonic() - published)
+                    command, last_cmd = reply, time.monotonic()
+                    if stale and k > 0:
+                        self.say(f"commands resumed at t = {k * self.period:.2f} s")
+                    stale = False
+                if got:
+                    # Keep the link serviced (heartbeats, stray messages) until the tick.
+                    self.ep.poll(max(0.0, start + (k + 1) * self.period - time.monotonic()))
+                    break
+            now = time.monotonic()
+            self._heartbeat(now)
+            if not stale and now - last_cmd > self.cfg.stale_s:
+                stale = True
+                self.safe_events += 1
+                self.say(f"commands stale for {self.cfg.stale_s:g} s: safe output")
+            state = self._step(k, state, SAFE_COMMAND if stale else command)
+            k += 1
+        return state
+
+    def _finish(self, state: plant.PlantState, wall: float, active: float) -> None:
+        t_final = len(self.rows) * self.period
+        if self.rows:
+            self._record(t_final, state, state.command)
+        cycles = len(self.rows) - 1 if self.rows else 0
+        if self.cfg.truth_log is not None and self.rows:
+            table = np.array(self.rows)
+            table[:, 21:27] = self.cfg.disturbance.tau_d_series(table[:, 0])
+            write_table(self.cfg.truth_log, table)
+        stats = {
+            "cycles": cycles,
+            "simulated_s": cycles * self.period,
+            "wall_s": wall,
+            "cycle_us": active / cycles * 1e6 if cycles else None,
+            "realtime_factor": cycles * self.period / active if active > 0 else None,
+            "latency_ms_p50": _pct(self.latency, 50),
+            "latency_ms_p99": _pct(self.latency, 99),
+            "period_jitter_ms_p99": _pct([abs(e) for e in self.period_err], 99),
+            "safe_events": self.safe_events,
+            "clipped_commands": state.clipped_commands,
+            "rejected_commands": state.rejected_commands,
+        }
+        if self.cfg.stats_json is not None:
+            self.cfg.stats_json.write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
+        print(
+            f"auv-sim: done: {cycles} cycles, {cycles * self.period:.2f} s simulated in "
+            f"{wall:.2f} s wall; commands clipped {state.clipped_commands}, rejected "
+            f"{state.rejected_commands}; safe-output events {self.safe_events}",
+            file=self.log,
+            flush=True,
+        )
+        self.ep.close()
+
+
+def _pct(values: list[float], q: float) -> float | None:
+    return float(np.percentile(values, q) * 1e3) if values else None
