@@ -8,6 +8,12 @@ Disarmed, it answers with zeros. A state with NaN or infinity gets the safe outp
 reported. If the vehicle link falls silent the controller says so, once, and keeps serving the
 ground link.
 
+Simulated time while disarmed: in lockstep the simulator advances only when the controller
+answers, so a disarmed controller that answered at once would let hours of simulated time pass
+(the vehicle drifting in the current) while an operator prepares a mission. A disarmed
+controller therefore paces its answers to the wall clock: simulated time runs at real-time
+speed until it is armed, then as fast as the exchange allows.
+
 Ground link: it listens, sends HEARTBEAT at 1 Hz to every ground peer heard, and forwards
 ATTITUDE and LOCAL_POSITION_NED to them at ``telemetry_hz`` of simulated time. Missions,
 commands and parameters come with their own issue.
@@ -80,6 +86,8 @@ class ControllerNode:
         self._last_hb = -math.inf
         self._last_tel_ms = -(10**12)
         self.invalid_states = 0
+        self._deferred: tuple[float, int, Any] | None = None  # (due wall time, t_ms, answer)
+        self._pace: tuple[float, int] | None = None  # (wall, t_ms) where disarmed pacing began
 
     def say(self, text: str, severity: int = 6) -> None:
         print(f"auv-controller: {text}", file=self.log, flush=True)
@@ -120,8 +128,16 @@ class ControllerNode:
                 hb = heartbeat(armed=self.armed, state=state)
                 self.vehicle.send(hb)
                 self.ground.send(hb)
-            for msg, _addr in self.vehicle.poll(0.005):
+            wait = 0.005
+            if self._deferred is not None:
+                wait = min(wait, max(0.0, self._deferred[0] - time.monotonic()))
+            for msg, _addr in self.vehicle.poll(wait):
                 self._vehicle_message(msg)
+            if self._deferred is not None and time.monotonic() >= self._deferred[0]:
+                _, t_def, answer = self._deferred
+                self._deferred = None
+                self.vehicle.send(answer)
+                self._last_answer = (t_def, answer)
             for msg, addr in self.ground.poll(0.0):
                 self._ground_message(msg, addr)
             if self.watchdog.check(time.monotonic()):
@@ -140,6 +156,8 @@ class ControllerNode:
         if self.watchdog.heard(time.monotonic()):
             self.say("vehicle link back")
         t_ms = int(msg.time_boot_ms)
+        if self._deferred is not None and t_ms == self._deferred[1]:
+            return  # a resend of a state whose paced answer is already scheduled
         if self._last_answer is not None and t_ms == self._last_answer[0]:
             if kind == "LOCAL_POSITION_NED":
                 self.vehicle.send(self._last_answer[1])  # a resend: the same answer again
@@ -172,13 +190,28 @@ class ControllerNode:
         answer = encode_command(
             CommandSample(us_of_ms(t_ms), row[a:b].copy(), self.armed and finite, self.cfg.lockstep)
         )
-        self.vehicle.send(answer)
-        self._last_answer = (t_ms, answer)
+        due = self._pace_due(t_ms)
+        if due is None:
+            self.vehicle.send(answer)
+            self._last_answer = (t_ms, answer)
+        else:
+            self._deferred = (due, t_ms, answer)
         if self.cfg.flight_log is not None:
             self._rows.append(np.concatenate([[t_ms / 1000.0], state.eta, eta_d, state.nu, row]))
         if t_ms - self._last_tel_ms >= 1000.0 / self.cfg.telemetry_hz and self.ground.peers:
             self._last_tel_ms = t_ms
             self.ground.send_many(list(encode_state(state)))
+
+    def _pace_due(self, t_ms: int) -> float | None:
+        """Wall time at which to answer state ``t_ms``, or None to answer now (see docstring)."""
+        if self.armed or not self.cfg.lockstep:
+            self._pace = None
+            return None
+        now = time.monotonic()
+        if self._pace is None or t_ms < self._pace[1]:
+            self._pace = (now, t_ms)
+        due = self._pace[0] + (t_ms - self._pace[1]) / 1000.0
+        return due if due > now else None
 
     def _finish(self) -> None:
         if self.cfg.flight_log is not None:

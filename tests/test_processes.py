@@ -202,3 +202,26 @@ def test_run_reports_a_dead_child_clearly(tmp_path: Path) -> None:
     assert res.returncode != 0
     assert "auv-controller exited" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+def test_disarmed_controller_paces_lockstep_to_the_wall_clock(tmp_path: Path) -> None:
+    """Waiting disarmed for an operator must not let hours of simulated time pass."""
+    sim_port, ground_port = free_udp_port(), free_udp_port()
+    ctl = _start([str(BIN / "auv-controller"), "--vehicle", f"127.0.0.1:{sim_port}",
+                  "--ground", f"127.0.0.1:{ground_port}"], tmp_path / "ctl.log")  # fmt: skip
+    _wait_for(tmp_path / "ctl.log", "ground link on", 120)
+    truth_log = str(tmp_path / "truth.npz")
+    sim = _start([str(BIN / "auv-sim"), "--listen", f"127.0.0.1:{sim_port}", "--duration",
+                  "10000", "--truth-log", truth_log], tmp_path / "sim.log")  # fmt: skip
+    try:
+        _wait_for(tmp_path / "sim.log", "listening", 60)
+        time.sleep(3.0)
+        sim.send_signal(signal.SIGTERM)
+        assert sim.wait(timeout=20) == 0
+    finally:
+        _cleanup(sim, ctl)
+    truth = read_table(tmp_path / "truth.npz")
+    simulated = truth["t_s"][-1]
+    assert 1.5 < simulated < 4.0  # about the 3 s of wall time, not as fast as the link allows
+    for name in ("cmd_thrust", "cmd_rudder", "cmd_x_g", "cmd_y_g"):
+        np.testing.assert_array_equal(truth[name], 0.0)  # disarmed: zeros
