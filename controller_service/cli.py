@@ -56,8 +56,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--autostart needs --scenario: missions arrive with the ground link")
     if args.flight_log is not None and args.flight_log.suffix.lower() not in (".npz", ".csv"):
         parser.error("--flight-log: use a .npz or .csv file name")
-    if not args.control_rate > 0:
-        parser.error("--control-rate must be positive")
+    if not 0 < args.control_rate <= 1000:
+        parser.error("--control-rate must be in (0, 1000] Hz")
+    if abs(1000.0 / args.control_rate - round(1000.0 / args.control_rate)) > 1e-9:
+        parser.error("--control-rate must give a whole number of milliseconds (time_boot_ms)")
     from auv_core.link.endpoint import parse_address
     from auv_core.trajectories import scenario_reference
     from controller_service.config import load_gains

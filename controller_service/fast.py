@@ -290,8 +290,8 @@ def controller_step(
     work: FloatArray,
     out: FloatArray,
 ) -> None:
-    """One control period. ``out`` (41,): command 4, tau 6, nu_c 6, eta_tilde 6, sliding 6,
-    lam 3, actuators 4, saturated 4, nu_c_dot 2 (unused rows dropped)."""
+    """One control period into ``out`` (N_OUT = 39,), laid out as controller.OUT_SLICES:
+    command 4, tau 6, nu_c 6, eta_tilde 6, sliding 6, lam 3, actuators 4, saturated 4."""
     nu_c, nu_c_dot, eta_tilde = work[0, :6], work[1, :6], work[2, :6]
     _outer(eta, nu, eta_d, eta_d_dot, p_ddot, cfg, outer, nu_c, nu_c_dot, eta_tilde)
 

@@ -110,9 +110,16 @@ class ControllerNode:
         twin.step_into(self.cfg.reference.sample(0.0), np.zeros(6), np.zeros(6), np.zeros(N_OUT))
 
     def run(self) -> int:
-        self._warm_up()
         signal.signal(signal.SIGINT, self._signal)
         signal.signal(signal.SIGTERM, self._signal)
+        try:
+            self._warm_up()
+            self._loop()
+        finally:
+            self._finish()
+        return 0
+
+    def _loop(self) -> None:
         g = self.ground.local_address
         print(
             f"auv-controller: vehicle link to {self.cfg.vehicle[0]}:{self.cfg.vehicle[1]}, "
@@ -122,7 +129,10 @@ class ControllerNode:
         )
         while not self.stop:
             now = time.monotonic()
-            if now - self._last_hb >= 1.0:
+            # 1 Hz, but 5 Hz until the vehicle has been heard: the simulator learns where to send
+            # its states from this heartbeat, and in real time its clock is already running.
+            hb_period = 1.0 if self.watchdog.last_heard is not None else 0.2
+            if now - self._last_hb >= hb_period:
                 self._last_hb = now
                 state = MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
                 hb = heartbeat(armed=self.armed, state=state)
@@ -143,8 +153,6 @@ class ControllerNode:
             if self.watchdog.check(time.monotonic()):
                 self.say("vehicle link lost: no state for "
                          f"{self.cfg.link_timeout_s:g} s", severity=2)  # fmt: skip
-        self._finish()
-        return 0
 
     def _ground_message(self, msg: Any, addr: Address) -> None:
         del msg, addr  # the ground protocols (missions, commands, parameters) come later
@@ -185,7 +193,13 @@ class ControllerNode:
         elif self.armed and self.cfg.reference is not None:
             ref = self.cfg.reference.sample(t_ms / 1000.0)
             eta_d = ref.eta_d
-            self.controller.step_into(ref, state.eta, state.nu, row)
+            try:
+                self.controller.step_into(ref, state.eta, state.nu, row)
+            except (ValueError, ArithmeticError) as exc:  # e.g. a singular attitude
+                row[:] = 0.0
+                finite = False
+                self.say(f"control law failed at t = {t_ms / 1000:.2f} s: {exc}; safe output",
+                         severity=2)  # fmt: skip
         a, b = OUT_SLICES["command"]
         answer = encode_command(
             CommandSample(us_of_ms(t_ms), row[a:b].copy(), self.armed and finite, self.cfg.lockstep)

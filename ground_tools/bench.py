@@ -202,6 +202,7 @@ def bench_transport(
     *, cycles: int = 5000, lockstep_s: float = 60.0, realtime_s: float = 10.0
 ) -> dict:
     """The MAVLink floor (echo), the full lockstep stack, and real time at 100 Hz."""
+    import os
     import subprocess
     import sys
     import tempfile
@@ -213,8 +214,9 @@ def bench_transport(
     # The echo runs pinned to one core exactly as `auv-ground run` pins the lockstep pair.
     ep = Endpoint.listen(("127.0.0.1", 0), sysid=1, compid=200)
     pin = same_core()
-    if pin is not None:
-        pin()
+    cpus = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    if cpus is not None:
+        os.sched_setaffinity(0, {min(cpus)})
     echo = subprocess.Popen(
         [sys.executable, "-m", "auv_core.link.echo", "--connect",
          f"127.0.0.1:{ep.local_address[1]}", "--cycles", str(cycles)],
@@ -223,10 +225,8 @@ def bench_transport(
     times = drive(ep, cycles)
     echo.wait(timeout=30)
     ep.close()
-    import os
-
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, set(range(os.cpu_count() or 1)))
+    if cpus is not None:
+        os.sched_setaffinity(0, cpus)
     echo_us = float(np.mean(times) * 1e6)
 
     with tempfile.TemporaryDirectory() as tmp:

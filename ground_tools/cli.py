@@ -12,9 +12,10 @@ from vehicle_sim.disturbances import NAMES, make_disturbance
 DESCRIPTION = """\
 Ground tools for the AUV2000 controller stack.
 
-Today: the paper's studies in-process (reproduce), open-loop trials of the simulated vehicle
-(manoeuvre) and the benchmarks (bench). Mission upload and download, arm/start, status and
-parameters arrive with the ground link.
+Today: the paper's studies in-process (reproduce) and through the real processes (run), the
+fixed-time check (fixed-time), open-loop trials of the simulated vehicle (manoeuvre) and the
+benchmarks (bench). Mission upload and download, arm/start, status and parameters arrive with
+the ground link.
 """
 
 

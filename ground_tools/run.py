@@ -67,10 +67,25 @@ def same_core() -> Any:
     """
     import os
 
-    if not hasattr(os, "sched_setaffinity"):
-        return None
-    cpu = min(os.sched_getaffinity(0))
-    return lambda: os.sched_setaffinity(0, {cpu})
+    cpu = min(os.sched_getaffinity(0)) if hasattr(os, "sched_setaffinity") else None
+
+    def setup() -> None:
+        _die_with_parent()
+        if cpu is not None:
+            os.sched_setaffinity(0, {cpu})
+
+    return setup
+
+
+def _die_with_parent() -> None:
+    """Ask Linux to SIGTERM this child if its parent dies (no orphaned controller on a port)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
 
 
 def _exe(name: str) -> str:
@@ -126,8 +141,11 @@ def run_processes(spec: RunSpec, workdir: Path, *, quiet: bool = False) -> dict[
         finally:
             ground.close()
         _stop(ctl)
-    if ctl.returncode not in (0, -signal.SIGTERM):
+    if ctl.returncode != 0:
         raise RunError(f"auv-controller exited with {ctl.returncode}; see {ctl_log}")
+    for path in (truth, flight, stats):
+        if not path.exists():
+            raise RunError(f"{path.name} was not written; see {sim_log}, {ctl_log}")
     if update is not None:
         bar.finish_run()
     return _document(spec, truth, flight, stats)
@@ -144,6 +162,9 @@ def _wait_ready(ctl: subprocess.Popen[bytes], ground: Endpoint, ctl_log: Path) -
     raise RunError(f"auv-controller did not come up within 120 s; see {ctl_log}")
 
 
+PROGRESS_TIMEOUT_S = 120.0
+
+
 def _watch(
     sim: subprocess.Popen[bytes],
     ctl: subprocess.Popen[bytes],
@@ -154,14 +175,19 @@ def _watch(
     ctl_log: Path,
 ) -> None:
     last_hello = 0.0
+    last_progress = time.monotonic()
     while True:
         now = time.monotonic()
         if now - last_hello > 1.0:
             ground.send(heartbeat(armed=False, state=4))
             last_hello = now
         for msg, _ in ground.poll(0.1):
-            if msg.get_type() == "LOCAL_POSITION_NED" and update is not None:
-                update(min(1.0, msg.time_boot_ms / 1000.0 / spec.duration_s))
+            if msg.get_type() == "LOCAL_POSITION_NED":
+                last_progress = time.monotonic()
+                if update is not None:
+                    update(min(1.0, msg.time_boot_ms / 1000.0 / spec.duration_s))
+        if time.monotonic() - last_progress > PROGRESS_TIMEOUT_S:
+            raise RunError(f"no progress for {PROGRESS_TIMEOUT_S:g} s; see {sim_log}, {ctl_log}")
         if sim.poll() is not None:
             if sim.returncode != 0:
                 raise RunError(f"auv-sim exited with {sim.returncode}; see {sim_log}")
@@ -219,8 +245,15 @@ def _document(spec: RunSpec, truth: Path, flight: Path, stats_path: Path) -> dic
     }
 
 
+def _terminate(signum: int, frame: Any) -> None:
+    del frame
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def run_command(spec: RunSpec, *, json_path: Path | None, out_dir: Path | None) -> dict[str, Any]:
     """``auv-ground run``: run, print the metrics, write the JSON, keep the logs in --out."""
+    # SIGTERM too stops both children (Ctrl-C already does, through KeyboardInterrupt).
+    signal.signal(signal.SIGTERM, _terminate)
     workdir = out_dir if out_dir is not None else Path(tempfile.mkdtemp(prefix="auv-run-"))
     workdir.mkdir(parents=True, exist_ok=True)
     try:

@@ -12,7 +12,7 @@ import pytest
 from auv_core.params import load_vehicle_params
 from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
 from controller_service.allocation import allocate, forces_from_actuators
-from controller_service.config import GainsError, load_gains
+from controller_service.config import Gains, GainsError, load_gains
 from controller_service.controller import Controller
 from controller_service.fast import FastController, make_controller
 from controller_service.laws import AFtFoNTSMC, sig
@@ -147,10 +147,21 @@ def _closed_loop(
     )  # fmt: skip
 
 
-@pytest.mark.parametrize("method", ["aftfontsmc", "method1", "method2", "method3"])
-def test_compiled_controller_equals_the_reference(method: str) -> None:
+SCALED = load_gains(DATA / "gains_baselines_scaled.toml")
+NO_WINDUP = replace(GAINS, guidance=replace(GAINS.guidance, anti_windup=False))
+
+
+@pytest.mark.parametrize(
+    ("method", "gains", "scenario"),
+    [
+        ("aftfontsmc", GAINS, 2), ("method1", GAINS, 2), ("method2", GAINS, 2),
+        ("method3", GAINS, 2), ("method1", SCALED, 2), ("method2", SCALED, 2),
+        ("method3", SCALED, 2), ("aftfontsmc", NO_WINDUP, 2), ("aftfontsmc", GAINS, 1),
+    ],
+)  # fmt: skip
+def test_compiled_controller_equals_the_reference(method: str, gains: Gains, scenario: int) -> None:
     recs = [
-        _closed_loop(cls(method=method, gains=GAINS, model=NOMINAL, dt=0.01), 2, 30.0)
+        _closed_loop(cls(method=method, gains=gains, model=NOMINAL, dt=0.01), scenario, 30.0)
         for cls in (Controller, FastController)
     ]
     ref, fast = recs

@@ -87,6 +87,24 @@ def _pair(tmp_path: Path, *extra_sim: str) -> tuple[Proc, Proc, int, int]:
     return sim, ctl, sim_port, ground_port
 
 
+def _wait_sim_time(ground_port: int, t_s: float, timeout: float = 120.0) -> None:
+    """Wait until the controller's telemetry shows simulated time past ``t_s``."""
+    ground = Endpoint.connect(("127.0.0.1", ground_port), sysid=255, compid=190)
+    try:
+        deadline = time.monotonic() + timeout
+        last_hello = 0.0
+        while time.monotonic() < deadline:
+            if time.monotonic() - last_hello > 0.5:
+                ground.send(heartbeat(armed=False, state=4))
+                last_hello = time.monotonic()
+            for msg, _ in ground.poll(0.1):
+                if msg.get_type() == "LOCAL_POSITION_NED" and msg.time_boot_ms > t_s * 1000:
+                    return
+        raise AssertionError(f"simulated time never passed {t_s} s")
+    finally:
+        ground.close()
+
+
 def _cleanup(*procs: subprocess.Popen[bytes]) -> None:
     for p in procs:
         if p.poll() is None:
@@ -101,16 +119,15 @@ def _cleanup(*procs: subprocess.Popen[bytes]) -> None:
 def test_killing_the_controller_puts_the_vehicle_on_the_safe_output(
     tmp_path: Path, mode: str
 ) -> None:
-    sim, ctl, _, _ = _pair(tmp_path, mode)
+    sim, ctl, _, ground_port = _pair(tmp_path, mode)
     try:
-        time.sleep(3.0)
+        _wait_sim_time(ground_port, 2.0)
         assert sim.poll() is None and ctl.poll() is None
         ctl.kill()
         killed = time.monotonic()
-        phrase = "safe output"
-        waited = _wait_for(tmp_path / "sim.log", phrase, 5.0)
-        assert time.monotonic() - killed < 0.5 + 0.4  # 0.5 s of silence, plus log latency
-        del waited
+        _wait_for(tmp_path / "sim.log", "safe output", 5.0)
+        # 0.5 s of silence, plus the time for the line to reach the log on a busy machine.
+        assert time.monotonic() - killed < 3.0
         time.sleep(0.5)
         sim.send_signal(signal.SIGTERM)
         assert sim.wait(timeout=20) == 0
@@ -119,21 +136,26 @@ def test_killing_the_controller_puts_the_vehicle_on_the_safe_output(
     truth = read_table(tmp_path / "truth.npz")  # written completely on SIGTERM
     cmd = np.column_stack([truth["cmd_thrust"], truth["cmd_rudder"], truth["cmd_x_g"],
                            truth["cmd_y_g"]])  # fmt: skip
-    active = np.flatnonzero(np.any(cmd != 0.0, axis=1))
-    assert len(active) > 100  # the controller drove the vehicle before it died
-    last = int(active[-1])
-    assert np.all(cmd[last + 1 :] == 0.0)  # zero thrust, rudder and masses centred ever after
-    assert len(cmd) - last > 10  # and the simulator carried on
     t = truth["t_s"]
-    # The stale command was held for at most 0.5 s of simulated time (lockstep: none at all).
-    assert t[last + 1] - t[last] <= 0.5 + 1e-9
+    nonzero = np.any(cmd != 0.0, axis=1)
+    assert nonzero.sum() > 100  # the controller drove the vehicle before it died
+    z = int(np.flatnonzero(nonzero)[-1]) + 1  # the trailing run of safe output starts here
+    assert len(cmd) - z > 10  # and the simulator carried on with it
+    # The last command the controller sent was held for h rows before the safe output.
+    h = z - 1
+    while h > 0 and np.array_equal(cmd[h - 1], cmd[z - 1]):
+        h -= 1
+    held_s = t[z] - t[h]
+    assert held_s <= 0.5 + 0.02  # at most 0.5 s of simulated time (plus a period)
+    if mode == "--lockstep":
+        assert z - h == 1  # lockstep never applies a stale command: the next step is safe
 
 
 def test_killing_the_simulator_leaves_the_ground_link_served(tmp_path: Path) -> None:
     sim, ctl, _, ground_port = _pair(tmp_path, "--lockstep")
     ground = Endpoint.connect(("127.0.0.1", ground_port), sysid=255, compid=190)
     try:
-        time.sleep(2.0)
+        _wait_sim_time(ground_port, 1.0)
         sim.kill()
         sim.wait()
         _wait_for(tmp_path / "ctl.log", "vehicle link lost", 3.0)
@@ -210,18 +232,22 @@ def test_disarmed_controller_paces_lockstep_to_the_wall_clock(tmp_path: Path) ->
     ctl = _start([str(BIN / "auv-controller"), "--vehicle", f"127.0.0.1:{sim_port}",
                   "--ground", f"127.0.0.1:{ground_port}"], tmp_path / "ctl.log")  # fmt: skip
     _wait_for(tmp_path / "ctl.log", "ground link on", 120)
-    truth_log = str(tmp_path / "truth.npz")
+    truth_log, stats = str(tmp_path / "truth.npz"), tmp_path / "stats.json"
     sim = _start([str(BIN / "auv-sim"), "--listen", f"127.0.0.1:{sim_port}", "--duration",
-                  "10000", "--truth-log", truth_log], tmp_path / "sim.log")  # fmt: skip
+                  "10000", "--truth-log", truth_log, "--stats-json", str(stats)],
+                 tmp_path / "sim.log")  # fmt: skip
     try:
         _wait_for(tmp_path / "sim.log", "listening", 60)
-        time.sleep(3.0)
+        time.sleep(4.0)
         sim.send_signal(signal.SIGTERM)
         assert sim.wait(timeout=20) == 0
     finally:
         _cleanup(sim, ctl)
+    # Simulated time ran at about wall-clock speed from the controller's first answer on, not
+    # as fast as the link allows (about 20x here).
+    factor = json.loads(stats.read_text())["realtime_factor"]
+    assert 0.6 < factor < 1.4, factor
     truth = read_table(tmp_path / "truth.npz")
-    simulated = truth["t_s"][-1]
-    assert 1.5 < simulated < 4.0  # about the 3 s of wall time, not as fast as the link allows
+    assert truth["t_s"][-1] < 5.0
     for name in ("cmd_thrust", "cmd_rudder", "cmd_x_g", "cmd_y_g"):
         np.testing.assert_array_equal(truth[name], 0.0)  # disarmed: zeros

@@ -119,8 +119,10 @@ def _serve(
 ) -> int:
     from vehicle_sim.node import SimConfig, SimNode
 
-    if not (math.isfinite(args.control_rate) and args.control_rate > 0):
-        parser.error("--control-rate must be positive")
+    if not (math.isfinite(args.control_rate) and 0 < args.control_rate <= 1000):
+        parser.error("--control-rate must be in (0, 1000] Hz")
+    if abs(1000.0 / args.control_rate - round(1000.0 / args.control_rate)) > 1e-9:
+        parser.error("--control-rate must give a whole number of milliseconds (time_boot_ms)")
     if args.dt > 1.0 / args.control_rate + 1e-12:
         parser.error("--dt must not exceed the control period 1/--control-rate")
     try:

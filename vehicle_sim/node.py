@@ -155,7 +155,11 @@ class SimNode:
             sent = last_send = time.monotonic()
             command = None
             while command is None and not self.stop:
-                wait = self.period if safe else self.cfg.resend_s
+                # In safe mode wait out the whole period (one period per period of wall time),
+                # whatever else arrives meanwhile.
+                wait = (
+                    max(0.0, sent + self.period - time.monotonic()) if safe else self.cfg.resend_s
+                )
                 command = self._reply_for(t_us, wait)
                 now = time.monotonic()
                 self._heartbeat(now)
@@ -169,6 +173,8 @@ class SimNode:
                     heard = True
                     break
                 if safe:
+                    if now - sent < self.period:
+                        continue
                     command = SAFE_COMMAND
                     break
                 if heard and now - sent > self.cfg.stale_s:
@@ -193,6 +199,13 @@ class SimNode:
         command = SAFE_COMMAND
         last_cmd = -math.inf
         stale = True
+        # The clock starts when a controller has said hello (its heartbeat tells where to send).
+        waiting_said = time.monotonic()
+        while not self.ep.peers and not self.stop:
+            self.ep.poll(0.05)
+            if time.monotonic() - waiting_said > 5.0:
+                waiting_said = time.monotonic()
+                print("auv-sim: waiting for a controller", file=self.log, flush=True)
         start = time.monotonic()
         k = 0
         while k < self.n and not self.stop:

@@ -65,6 +65,8 @@ class Endpoint:
     def connect(cls, address: Address, *, sysid: int, compid: int) -> Endpoint:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("127.0.0.1" if address[0] in ("127.0.0.1", "localhost") else "", 0))
+        # Connected: the kernel drops datagrams from anyone but the peer.
+        sock.connect(address)
         sock.setblocking(False)
         return cls(sysid=sysid, compid=compid, sock=sock, target=address)
 
