@@ -1,0 +1,250 @@
+"""The vehicle side of the MAVLink mission protocol, as a pure state machine.
+
+https://mavlink.io/en/services/mission.html: upload (MISSION_COUNT, then MISSION_REQUEST_INT /
+MISSION_ITEM_INT item by item, then MISSION_ACK), download (MISSION_REQUEST_LIST, MISSION_COUNT,
+MISSION_REQUEST_INT / MISSION_ITEM_INT, MISSION_ACK from the ground), MISSION_CLEAR_ALL and
+MISSION_SET_CURRENT. The machine never touches a socket or a clock: :meth:`MissionServer.handle`
+takes a message, an opaque ``peer`` (whatever the caller uses to answer, e.g. an address) and
+the time, and returns the messages to send with the peer each goes to; :meth:`tick` drives the
+item timeouts and retries, which the vehicle side owns during an upload.
+
+Uploads are atomic: items are staged and replace the active mission only once the last one has
+arrived and every item is valid. An item that arrives out of order is dropped and the expected
+one requested again; a duplicate of the previous item is tolerated. Replies are addressed to
+the requester's own system and component ids. Only mission_type MISSION is served; a request
+for fences or rally points is answered MAV_MISSION_UNSUPPORTED.
+
+Work in progress toward issue 5: the controller does not serve it on its ground port yet.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+
+SUPPORTED_FRAMES = frozenset(
+    {
+        mavlink.MAV_FRAME_LOCAL_NED,
+        mavlink.MAV_FRAME_GLOBAL_INT,
+        mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    }
+)
+SUPPORTED_COMMANDS = frozenset(
+    {mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_NAV_LOITER_TIME}
+)
+_PARAM_ERRORS = (
+    mavlink.MAV_MISSION_INVALID_PARAM1,
+    mavlink.MAV_MISSION_INVALID_PARAM2,
+    mavlink.MAV_MISSION_INVALID_PARAM3,
+    mavlink.MAV_MISSION_INVALID_PARAM4,
+)
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One MISSION_ITEM_INT as stored: x, y are integers (degE7, or metres x 1e4 locally)."""
+
+    seq: int
+    frame: int
+    command: int
+    current: int
+    autocontinue: int
+    param1: float
+    param2: float
+    param3: float
+    param4: float
+    x: int
+    y: int
+    z: float
+
+    @classmethod
+    def from_message(cls, msg: Any) -> MissionItem:
+        return cls(
+            seq=int(msg.seq), frame=int(msg.frame), command=int(msg.command),
+            current=int(msg.current), autocontinue=int(msg.autocontinue),
+            param1=float(msg.param1), param2=float(msg.param2), param3=float(msg.param3),
+            param4=float(msg.param4), x=int(msg.x), y=int(msg.y), z=float(msg.z),
+        )  # fmt: skip
+
+    def to_message(self, target: tuple[int, int]) -> Any:
+        return mavlink.MAVLink_mission_item_int_message(
+            target[0], target[1], self.seq, self.frame, self.command, self.current,
+            self.autocontinue, self.param1, self.param2, self.param3, self.param4, self.x,
+            self.y, self.z, mavlink.MAV_MISSION_TYPE_MISSION,
+        )  # fmt: skip
+
+
+def validate(item: MissionItem) -> int:
+    """MAV_MISSION_ACCEPTED, or the MAV_MISSION_RESULT that says what is wrong with ``item``."""
+    if item.frame not in SUPPORTED_FRAMES:
+        return int(mavlink.MAV_MISSION_UNSUPPORTED_FRAME)
+    if item.command not in SUPPORTED_COMMANDS:
+        return int(mavlink.MAV_MISSION_UNSUPPORTED)
+    params = (item.param1, item.param2, item.param3, item.param4)
+    for value, error in zip(params, _PARAM_ERRORS, strict=True):
+        # NaN is the spec's "unused" for some params; infinities are never valid.
+        if math.isinf(value):
+            return int(error)
+    if item.command == mavlink.MAV_CMD_NAV_WAYPOINT:
+        if not math.isfinite(item.z):
+            return int(mavlink.MAV_MISSION_INVALID_PARAM7)
+        if item.frame != mavlink.MAV_FRAME_LOCAL_NED:
+            if abs(item.x) > 900_000_000:
+                return int(mavlink.MAV_MISSION_INVALID_PARAM5_X)
+            if abs(item.y) > 1_800_000_000:
+                return int(mavlink.MAV_MISSION_INVALID_PARAM6_Y)
+    if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED and not (
+        math.isfinite(item.param2) and 0.0 < item.param2 <= 5.0
+    ):
+        return int(mavlink.MAV_MISSION_INVALID_PARAM2)
+    return int(mavlink.MAV_MISSION_ACCEPTED)
+
+
+@dataclass
+class _Upload:
+    peer: Any
+    ids: tuple[int, int]
+    count: int
+    items: list[MissionItem]
+    sent_at: float
+    retries: int = 0
+
+
+@dataclass
+class _Download:
+    peer: Any
+    ids: tuple[int, int]
+
+
+Out = list[tuple[Any, Any]]  # (message, peer)
+
+
+class MissionServer:
+    """The vehicle's mission store and protocol (module docstring)."""
+
+    def __init__(
+        self,
+        *,
+        capacity: int = 1000,
+        item_timeout_s: float = 1.5,
+        retries: int = 5,
+        mission: tuple[MissionItem, ...] = (),
+    ) -> None:
+        self.capacity, self.item_timeout_s, self.retries = capacity, item_timeout_s, retries
+        self.mission: tuple[MissionItem, ...] = mission
+        self.current = 0
+        self.upload: _Upload | None = None
+        self.download: _Download | None = None
+        self.events: list[str] = []  # what happened, for STATUSTEXT and logs
+
+    @staticmethod
+    def _ids(msg: Any) -> tuple[int, int]:
+        return int(msg.get_srcSystem()), int(msg.get_srcComponent())
+
+    @staticmethod
+    def _ack(ids: tuple[int, int], result: int) -> Any:
+        return mavlink.MAVLink_mission_ack_message(
+            ids[0], ids[1], result, mavlink.MAV_MISSION_TYPE_MISSION
+        )
+
+    @staticmethod
+    def _request(ids: tuple[int, int], seq: int) -> Any:
+        return mavlink.MAVLink_mission_request_int_message(
+            ids[0], ids[1], seq, mavlink.MAV_MISSION_TYPE_MISSION
+        )
+
+    def handle(self, msg: Any, peer: Any, now: float) -> Out:
+        """React to one ground message; return the replies, each with its peer."""
+        kind = msg.get_type()
+        ids = self._ids(msg)
+        mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
+        if kind in (
+            "MISSION_COUNT", "MISSION_REQUEST_LIST", "MISSION_CLEAR_ALL",
+        ) and mission_type != mavlink.MAV_MISSION_TYPE_MISSION:  # fmt: skip
+            return [(mavlink.MAVLink_mission_ack_message(
+                ids[0], ids[1], mavlink.MAV_MISSION_UNSUPPORTED, mission_type), peer)]  # fmt: skip
+        if kind == "MISSION_COUNT":
+            return self._start_upload(int(msg.count), ids, peer, now)
+        if kind == "MISSION_ITEM_INT":
+            return self._item(msg, ids, peer, now)
+        if kind == "MISSION_REQUEST_LIST":
+            self.download = _Download(peer, ids)
+            count = mavlink.MAVLink_mission_count_message(
+                ids[0], ids[1], len(self.mission), mavlink.MAV_MISSION_TYPE_MISSION
+            )
+            return [(count, peer)]
+        if kind == "MISSION_REQUEST_INT":
+            seq = int(msg.seq)
+            if 0 <= seq < len(self.mission):
+                return [(self.mission[seq].to_message(ids), peer)]
+            return [(self._ack(ids, mavlink.MAV_MISSION_INVALID_SEQUENCE), peer)]
+        if kind == "MISSION_ACK" and self.download is not None:
+            self.download = None
+            return []
+        if kind == "MISSION_CLEAR_ALL":
+            self.mission, self.current, self.upload = (), 0, None
+            self.events.append("mission cleared")
+            return [(self._ack(ids, mavlink.MAV_MISSION_ACCEPTED), peer)]
+        if kind == "MISSION_SET_CURRENT":
+            seq = int(msg.seq)
+            if not 0 <= seq < len(self.mission):
+                return [(self._ack(ids, mavlink.MAV_MISSION_INVALID_SEQUENCE), peer)]
+            self.current = seq
+            return [(mavlink.MAVLink_mission_current_message(seq, len(self.mission)), peer)]
+        return []
+
+    def _start_upload(self, count: int, ids: tuple[int, int], peer: Any, now: float) -> Out:
+        if count > self.capacity:
+            self.events.append(f"upload of {count} items refused: capacity {self.capacity}")
+            return [(self._ack(ids, mavlink.MAV_MISSION_NO_SPACE), peer)]
+        if count == 0:
+            self.mission, self.current, self.upload = (), 0, None
+            return [(self._ack(ids, mavlink.MAV_MISSION_ACCEPTED), peer)]
+        # A new MISSION_COUNT restarts the upload (the ground resending it, or a new one).
+        self.upload = _Upload(peer, ids, count, [], now)
+        return [(self._request(ids, 0), peer)]
+
+    def _item(self, msg: Any, ids: tuple[int, int], peer: Any, now: float) -> Out:
+        up = self.upload
+        if up is None or ids != up.ids:
+            return []  # not part of an upload we run: ignore, never corrupt the active one
+        if getattr(msg, "mission_type", 0) != mavlink.MAV_MISSION_TYPE_MISSION:
+            return []
+        expected = len(up.items)
+        seq = int(msg.seq)
+        if seq != expected:
+            if seq == expected - 1:
+                return []  # a duplicate of the last item: tolerated
+            up.sent_at = now
+            return [(self._request(ids, expected), peer)]  # out of order: ask again
+        item = MissionItem.from_message(msg)
+        result = validate(item)
+        if result != mavlink.MAV_MISSION_ACCEPTED:
+            self.upload = None
+            self.events.append(f"upload refused: item {seq} (MAV_MISSION_RESULT {result})")
+            return [(self._ack(ids, result), peer)]
+        up.items.append(item)
+        up.retries, up.sent_at = 0, now
+        if len(up.items) < up.count:
+            return [(self._request(ids, len(up.items)), peer)]
+        self.mission, self.current, self.upload = tuple(up.items), 0, None
+        self.events.append(f"mission of {len(self.mission)} items accepted")
+        return [(self._ack(ids, mavlink.MAV_MISSION_ACCEPTED), peer)]
+
+    def tick(self, now: float) -> Out:
+        """Re-request a late item; give the upload up after ``retries`` (the old mission stays)."""
+        up = self.upload
+        if up is None or now - up.sent_at < self.item_timeout_s:
+            return []
+        if up.retries >= self.retries:
+            self.upload = None
+            self.events.append(f"upload timed out at item {len(up.items)}: mission unchanged")
+            return [(self._ack(up.ids, mavlink.MAV_MISSION_OPERATION_CANCELLED), up.peer)]
+        up.retries += 1
+        up.sent_at = now
+        return [(self._request(up.ids, len(up.items)), up.peer)]

@@ -1,0 +1,148 @@
+"""The mission protocol state machine (vehicle side), driven with real, parsed MAVLink messages."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from auv_core.link.mission import MissionItem, MissionServer
+
+GCS = (255, 190)
+OTHER = (250, 1)
+PEER = ("127.0.0.1", 14555)
+
+
+def _from(ids: tuple[int, int], msg: object) -> object:
+    """``msg`` as the vehicle receives it: packed by a ground station with ``ids``, parsed."""
+    enc = mavlink.MAVLink(None, srcSystem=ids[0], srcComponent=ids[1])
+    (out,) = mavlink.MAVLink(None).parse_buffer(msg.pack(enc))  # type: ignore[attr-defined]
+    return out
+
+
+def _wp(seq: int, north_m: float, east_m: float, depth_m: float, frame: int = 1) -> object:
+    return mavlink.MAVLink_mission_item_int_message(
+        1, 1, seq, frame, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, math.nan,
+        round(north_m * 1e4), round(east_m * 1e4), depth_m, 0,
+    )  # fmt: skip
+
+
+def _upload(server: MissionServer, items: list[object], ids: tuple[int, int] = GCS) -> list:
+    out = server.handle(_from(ids, mavlink.MAVLink_mission_count_message(1, 1, len(items), 0)),
+                        PEER, 0.0)  # fmt: skip
+    replies = list(out)
+    for item in items:
+        out = server.handle(_from(ids, item), PEER, 0.1)
+        replies += out
+    return replies
+
+
+def test_upload_requests_each_item_and_accepts_atomically() -> None:
+    s = MissionServer()
+    replies = _upload(s, [_wp(0, 0, 0, 2), _wp(1, 10, 0, 3), _wp(2, 10, 10, 4)])
+    kinds = [(m.get_type(), getattr(m, "seq", None)) for m, _ in replies]
+    assert kinds == [("MISSION_REQUEST_INT", 0), ("MISSION_REQUEST_INT", 1),
+                     ("MISSION_REQUEST_INT", 2), ("MISSION_ACK", None)]  # fmt: skip
+    ack = replies[-1][0]
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED
+    assert (ack.target_system, ack.target_component) == GCS  # addressed to the requester
+    assert all(peer == PEER for _, peer in replies)
+    assert [it.x for it in s.mission] == [0, 100_000, 100_000]
+
+
+def test_download_returns_what_was_uploaded() -> None:
+    s = MissionServer()
+    _upload(s, [_wp(0, 1.5, -2.25, 2), _wp(1, 30, 40, 5)])
+    (count, _), = s.handle(_from(GCS, mavlink.MAVLink_mission_request_list_message(1, 1, 0)),
+                           PEER, 1.0)  # fmt: skip
+    assert count.get_type() == "MISSION_COUNT" and count.count == 2
+    got = []
+    for seq in range(2):
+        (item, _), = s.handle(_from(GCS, mavlink.MAVLink_mission_request_int_message(1, 1, seq, 0)),
+                              PEER, 1.0)  # fmt: skip
+        got.append(MissionItem.from_message(_from((1, 1), item)))
+    assert repr(got) == repr(list(s.mission))  # repr: equal NaNs (unused yaw) compare equal
+    assert (got[0].x, got[0].y, got[0].z) == (15_000, -22_500, 2.0)
+    assert s.handle(_from(GCS, mavlink.MAVLink_mission_ack_message(1, 1, 0, 0)), PEER, 1.0) == []
+
+
+def test_out_of_order_item_is_re_requested_and_duplicate_tolerated() -> None:
+    s = MissionServer()
+    s.handle(_from(GCS, mavlink.MAVLink_mission_count_message(1, 1, 3, 0)), PEER, 0.0)
+    s.handle(_from(GCS, _wp(0, 0, 0, 1)), PEER, 0.1)
+    ((req, _),) = s.handle(_from(GCS, _wp(2, 9, 9, 9)), PEER, 0.2)  # skipped item 1
+    assert req.get_type() == "MISSION_REQUEST_INT" and req.seq == 1
+    assert s.handle(_from(GCS, _wp(0, 0, 0, 1)), PEER, 0.3) == []  # duplicate of item 0
+    s.handle(_from(GCS, _wp(1, 5, 5, 2)), PEER, 0.4)
+    ((ack, _),) = s.handle(_from(GCS, _wp(2, 9, 9, 3)), PEER, 0.5)
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED
+    assert [it.z for it in s.mission] == [1.0, 2.0, 3.0]
+
+
+@pytest.mark.parametrize(
+    ("item", "result"),
+    [
+        (_wp(0, 0, 0, math.nan), mavlink.MAV_MISSION_INVALID_PARAM7),
+        (_wp(0, 0, 0, 2, frame=8), mavlink.MAV_MISSION_UNSUPPORTED_FRAME),  # MAV_FRAME_BODY_NED
+        (mavlink.MAVLink_mission_item_int_message(1, 1, 0, 1, 21, 0, 1, 0, 0, 0, 0, 0, 0, 0, 0),
+         mavlink.MAV_MISSION_UNSUPPORTED),  # NAV_LAND: no
+        (_wp(0, 0, 0, 2, frame=mavlink.MAV_FRAME_GLOBAL_INT), mavlink.MAV_MISSION_ACCEPTED),
+    ],
+)  # fmt: skip
+def test_invalid_items_are_refused_and_the_old_mission_stays(item: object, result: int) -> None:
+    s = MissionServer()
+    _upload(s, [_wp(0, 1, 1, 1)])
+    before = s.mission
+    ((ack, _),) = _upload(s, [item])[-1:]
+    assert ack.get_type() == "MISSION_ACK" and ack.type == result
+    if result != mavlink.MAV_MISSION_ACCEPTED:
+        assert s.mission == before
+
+
+def test_capacity_and_mission_type() -> None:
+    s = MissionServer(capacity=2)
+    ((ack, _),) = s.handle(_from(GCS, mavlink.MAVLink_mission_count_message(1, 1, 3, 0)), PEER, 0)
+    assert ack.type == mavlink.MAV_MISSION_NO_SPACE
+    fence = mavlink.MAVLink_mission_count_message(1, 1, 1, mavlink.MAV_MISSION_TYPE_FENCE)
+    ((ack, _),) = s.handle(_from(GCS, fence), PEER, 0)
+    assert ack.type == mavlink.MAV_MISSION_UNSUPPORTED and ack.mission_type == 1
+
+
+def test_item_timeout_retries_then_cancels_keeping_the_old_mission() -> None:
+    s = MissionServer(item_timeout_s=1.5, retries=2)
+    _upload(s, [_wp(0, 1, 1, 1)])
+    before = s.mission
+    s.handle(_from(GCS, mavlink.MAVLink_mission_count_message(1, 1, 2, 0)), PEER, 10.0)
+    s.handle(_from(GCS, _wp(0, 2, 2, 2)), PEER, 10.1)
+    assert s.tick(11.0) == []  # not late yet
+    ((req, _),) = s.tick(11.7)
+    assert req.get_type() == "MISSION_REQUEST_INT" and req.seq == 1
+    ((req, _),) = s.tick(13.3)
+    assert req.seq == 1
+    ((ack, peer),) = s.tick(14.9)
+    assert ack.type == mavlink.MAV_MISSION_OPERATION_CANCELLED and peer == PEER
+    assert s.mission == before and s.upload is None
+
+
+def test_items_from_another_station_do_not_enter_an_upload() -> None:
+    s = MissionServer()
+    s.handle(_from(GCS, mavlink.MAVLink_mission_count_message(1, 1, 1, 0)), PEER, 0.0)
+    assert s.handle(_from(OTHER, _wp(0, 9, 9, 9)), PEER, 0.1) == []
+    ((ack, _),) = s.handle(_from(GCS, _wp(0, 1, 2, 3)), PEER, 0.2)
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED and s.mission[0].z == 3.0
+
+
+def test_clear_and_set_current() -> None:
+    s = MissionServer()
+    _upload(s, [_wp(0, 0, 0, 1), _wp(1, 1, 1, 1)])
+    ((cur, _),) = s.handle(
+        _from(GCS, mavlink.MAVLink_mission_set_current_message(1, 1, 1)), PEER, 0
+    )
+    assert cur.get_type() == "MISSION_CURRENT" and cur.seq == 1 and s.current == 1
+    ((bad, _),) = s.handle(
+        _from(GCS, mavlink.MAVLink_mission_set_current_message(1, 1, 5)), PEER, 0
+    )
+    assert bad.type == mavlink.MAV_MISSION_INVALID_SEQUENCE and s.current == 1
+    ((ack, _),) = s.handle(_from(GCS, mavlink.MAVLink_mission_clear_all_message(1, 1, 0)), PEER, 0)
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED and s.mission == () and s.current == 0
