@@ -39,10 +39,12 @@ from auv_core.link.codec import (
     encode_command,
     encode_state,
     heartbeat,
+    mission_current,
     statustext,
     us_of_ms,
 )
 from auv_core.link.endpoint import Address, Endpoint, Watchdog
+from auv_core.link.mission import MissionServer
 from auv_core.trajectories import Reference
 from controller_service.controller import N_OUT, OUT_SLICES
 
@@ -86,6 +88,8 @@ class ControllerNode:
         self._last_hb = -math.inf
         self._last_tel_ms = -(10**12)
         self.invalid_states = 0
+        self.missions = MissionServer()
+        self._last_mission_current = -math.inf
         self._deferred: tuple[float, int, Any] | None = None  # (due wall time, t_ms, answer)
         self._pace: tuple[float, int] | None = None  # (wall, t_ms) where disarmed pacing began
 
@@ -150,12 +154,28 @@ class ControllerNode:
                 self._last_answer = (t_def, answer)
             for msg, addr in self.ground.poll(0.0):
                 self._ground_message(msg, addr)
+            self._mission_tick(time.monotonic())
             if self.watchdog.check(time.monotonic()):
                 self.say("vehicle link lost: no state for "
                          f"{self.cfg.link_timeout_s:g} s", severity=2)  # fmt: skip
 
     def _ground_message(self, msg: Any, addr: Address) -> None:
-        del msg, addr  # the ground protocols (missions, commands, parameters) come later
+        """The mission protocol (commands and parameters come with issue 5)."""
+        for out, peer in self.missions.handle(msg, addr, time.monotonic()):
+            self.ground.send(out, to=peer)
+        self._mission_events()
+
+    def _mission_tick(self, now: float) -> None:
+        for out, peer in self.missions.tick(now):
+            self.ground.send(out, to=peer)
+        self._mission_events()
+        if now - self._last_mission_current >= 1.0 and self.ground.peers:
+            self._last_mission_current = now
+            self.ground.send(mission_current(self.missions.current, len(self.missions.mission)))
+
+    def _mission_events(self) -> None:
+        while self.missions.events:
+            self.say(self.missions.events.pop(0))
 
     def _vehicle_message(self, msg: Any) -> None:
         kind = msg.get_type()

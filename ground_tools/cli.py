@@ -76,6 +76,38 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_mission(args: argparse.Namespace) -> int:
+    from auv_core.link.endpoint import Endpoint, parse_address
+    from auv_core.link.mission_client import MissionTransferError, clear, download, upload
+    from ground_tools.missions import describe, read_wpl, write_wpl
+
+    if args.action == "show":
+        print(describe(read_wpl(args.file)))
+        return 0
+    items = read_wpl(args.file) if args.action == "upload" else []
+    ep = Endpoint.connect(parse_address(args.connect), sysid=255, compid=190)
+    try:
+        if args.action == "upload":
+            upload(ep, items)
+            print(f"uploaded {len(items)} items to {args.connect}")
+        elif args.action == "download":
+            got = download(ep)
+            if args.output is not None:
+                write_wpl(args.output, got)
+                print(f"wrote {len(got)} items to {args.output}")
+            else:
+                print(describe(got))
+        else:
+            clear(ep)
+            print(f"cleared the mission on {args.connect}")
+    except MissionTransferError as exc:
+        print(f"auv-ground: error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        ep.close()
+    return 0
+
+
 def _cmd_fixed_time(args: argparse.Namespace) -> int:
     from controller_service.config import load_gains
     from ground_tools.fixed_time import report
@@ -173,6 +205,29 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, metavar="DIR", help="keep the logs of both processes")
     run.set_defaults(func=_cmd_run)
 
+    mis = sub.add_parser(
+        "mission",
+        help="upload, download, clear or show a mission (QGC WPL 110 .waypoints files)",
+        description="The MAVLink mission protocol against the controller's ground port.",
+    )
+    mis_sub = mis.add_subparsers(dest="action", metavar="ACTION", required=True)
+    actions = (
+        ("upload", "send FILE to the vehicle"),
+        ("show", "print FILE"),
+        ("download", "fetch the vehicle's mission"),
+        ("clear", "clear it"),
+    )
+    for name, text in actions:
+        a = mis_sub.add_parser(name, help=text)
+        if name in ("upload", "show"):
+            a.add_argument("file", type=Path, metavar="FILE")
+        if name == "download":
+            a.add_argument("-o", "--output", type=Path, metavar="FILE",
+                           help="write it as QGC WPL 110 (default: print it)")  # fmt: skip
+        a.add_argument("--connect", default="127.0.0.1:14550", metavar="HOST:PORT",
+                       help="the controller's ground port (default 127.0.0.1:14550)")  # fmt: skip
+        a.set_defaults(func=_cmd_mission)
+
     ft = sub.add_parser(
         "fixed-time",
         help="does the manifold converge in fixed time with these gains? (Theorem 1)",
@@ -209,7 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.func(args))
-    except (ParameterError, ValueError) as exc:
+    except (ParameterError, ValueError, OSError) as exc:
         print(f"auv-ground: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -106,6 +106,11 @@ def statustext(text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> mavlink.
     return mavlink.MAVLink_statustext_message(severity, text.encode("utf-8")[:50], 0, 0)
 
 
+def mission_current(seq: int, total: int) -> mavlink.MAVLink_message:
+    """MISSION_CURRENT: the active item and the mission's length."""
+    return mavlink.MAVLink_mission_current_message(seq, total)
+
+
 def ms_of(t_s: float) -> int:
     """Simulation time (s) as the integer milliseconds of time_boot_ms."""
     return round(t_s * 1000.0)

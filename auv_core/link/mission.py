@@ -14,7 +14,8 @@ one requested again; a duplicate of the previous item is tolerated. Replies are 
 the requester's own system and component ids. Only mission_type MISSION is served; a request
 for fences or rally points is answered MAV_MISSION_UNSUPPORTED.
 
-Work in progress toward issue 5: the controller does not serve it on its ground port yet.
+The controller serves it on its ground port (controller_service/node.py); its commands,
+parameters and the trajectory built from a mission come with the rest of issue 5.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+from auv_core.link.codec import mission_current
 
 SUPPORTED_FRAMES = frozenset(
     {
@@ -195,7 +197,7 @@ class MissionServer:
             if not 0 <= seq < len(self.mission):
                 return [(self._ack(ids, mavlink.MAV_MISSION_INVALID_SEQUENCE), peer)]
             self.current = seq
-            return [(mavlink.MAVLink_mission_current_message(seq, len(self.mission)), peer)]
+            return [(mission_current(seq, len(self.mission)), peer)]
         return []
 
     def _start_upload(self, count: int, ids: tuple[int, int], peer: Any, now: float) -> Out:
