@@ -19,6 +19,9 @@ With --scenario N --autostart it arms at once and follows the paper's analytic r
 """
 
 
+DEFAULT_STORE = Path.home() / ".local" / "state" / "auv-stack" / "mission.waypoints"
+
+
 def build_parser() -> argparse.ArgumentParser:
     from controller_service.config import METHODS
 
@@ -43,6 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="states per simulated second, as the simulator sends them")  # fmt: skip
     p.add_argument("--realtime", action="store_true",
                    help="the simulator runs in real time (clears the lockstep flag)")  # fmt: skip
+    p.add_argument("--mission-store", default=str(DEFAULT_STORE), metavar="FILE",
+                   help=f"keep the active mission here across restarts (default {DEFAULT_STORE};\n"
+                   "'none' keeps it in memory only)")  # fmt: skip
     p.add_argument("--flight-log", type=Path, metavar="FILE",
                    help="write t, eta, eta_d, nu, nu_c, tau, commands, sliding variables and\n"
                    "adaptive estimates here at the end (.npz or .csv)")  # fmt: skip
@@ -81,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
                 autostart=args.autostart,
                 flight_log=args.flight_log,
                 lockstep=not args.realtime,
+                mission_store=None if args.mission_store == "none" else Path(args.mission_store),
             ),
             controller,
         )

@@ -43,12 +43,24 @@ from auv_core.link.codec import (
     statustext,
     us_of_ms,
 )
+from auv_core.link.commands import (
+    ACCEPTED,
+    ARM_DISARM,
+    DENIED,
+    SET_MESSAGE_INTERVAL,
+    UNSUPPORTED,
+    CommandRequest,
+    command_ack,
+    parse_command,
+)
 from auv_core.link.endpoint import Address, Endpoint, Watchdog
-from auv_core.link.mission import MissionServer
+from auv_core.link.mission import MissionItem, MissionServer
+from auv_core.link.wpl import MissionFileError, read_wpl, write_wpl
 from auv_core.trajectories import Reference
 from controller_service.controller import N_OUT, OUT_SLICES
 
 SYSID, COMPID = 1, 1
+_ATTITUDE_ID, _LOCAL_POSITION_NED_ID = 30, 32
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 3, 4, 5
 
 #: Flight-log arrays: name -> width (t is 1).
@@ -71,6 +83,7 @@ class NodeConfig:
     lockstep: bool = True
     link_timeout_s: float = 1.0
     telemetry_hz: float = 10.0
+    mission_store: Path | None = None  # the active mission, kept across restarts
 
 
 class ControllerNode:
@@ -88,7 +101,8 @@ class ControllerNode:
         self._last_hb = -math.inf
         self._last_tel_ms = -(10**12)
         self.invalid_states = 0
-        self.missions = MissionServer()
+        self.missions = MissionServer(mission=self._load_mission())
+        self.telemetry_hz = cfg.telemetry_hz
         self._last_mission_current = -math.inf
         self._deferred: tuple[float, int, Any] | None = None  # (due wall time, t_ms, answer)
         self._pace: tuple[float, int] | None = None  # (wall, t_ms) where disarmed pacing began
@@ -160,10 +174,45 @@ class ControllerNode:
                          f"{self.cfg.link_timeout_s:g} s", severity=2)  # fmt: skip
 
     def _ground_message(self, msg: Any, addr: Address) -> None:
-        """The mission protocol (commands and parameters come with issue 5)."""
+        """Commands and the mission protocol (parameters come with issue 5)."""
+        req = parse_command(msg)
+        if req is not None:
+            self.ground.send(command_ack(req, self._command(req)), to=addr)
+            return
         for out, peer in self.missions.handle(msg, addr, time.monotonic()):
             self.ground.send(out, to=peer)
         self._mission_events()
+
+    def _command(self, req: CommandRequest) -> int:
+        """Carry out a command; its MAV_RESULT. Anything not listed is UNSUPPORTED."""
+        if req.command == ARM_DISARM:
+            if req.params[0] == 1.0:
+                if self.cfg.reference is None:
+                    self.say("arming refused: nothing to follow (start with --scenario)")
+                    return DENIED
+                if not self.armed:
+                    self.controller.reset()
+                    self.armed = True
+                    self.say("armed")
+                return ACCEPTED
+            if req.params[0] == 0.0:
+                if self.armed:
+                    self.armed = False
+                    self.say("disarmed")
+                return ACCEPTED
+            return DENIED
+        if req.command == SET_MESSAGE_INTERVAL:
+            msg_id, interval_us = int(req.params[0]), req.params[1]
+            if msg_id not in (_ATTITUDE_ID, _LOCAL_POSITION_NED_ID):
+                return UNSUPPORTED
+            if interval_us == 0.0:
+                self.telemetry_hz = self.cfg.telemetry_hz
+            elif interval_us < 0.0:
+                self.telemetry_hz = 0.0
+            else:
+                self.telemetry_hz = 1e6 / interval_us
+            return ACCEPTED
+        return UNSUPPORTED
 
     def _mission_tick(self, now: float) -> None:
         for out, peer in self.missions.tick(now):
@@ -174,8 +223,28 @@ class ControllerNode:
             self.ground.send(mission_current(self.missions.current, len(self.missions.mission)))
 
     def _mission_events(self) -> None:
+        changed = False
         while self.missions.events:
-            self.say(self.missions.events.pop(0))
+            event = self.missions.events.pop(0)
+            changed |= event.startswith(("mission of", "mission cleared"))
+            self.say(event)
+        if changed and self.cfg.mission_store is not None:
+            store = self.cfg.mission_store
+            store.parent.mkdir(parents=True, exist_ok=True)
+            write_wpl(store, list(self.missions.mission))  # atomic: written aside, renamed
+
+    def _load_mission(self) -> tuple[MissionItem, ...]:
+        store = self.cfg.mission_store
+        if store is None or not store.exists():
+            return ()
+        try:
+            items = tuple(read_wpl(store))
+        except MissionFileError as exc:
+            print(f"auv-controller: ignoring the stored mission: {exc}", file=self.log)
+            return ()
+        print(f"auv-controller: active mission of {len(items)} items from {store}",
+              file=self.log, flush=True)  # fmt: skip
+        return items
 
     def _vehicle_message(self, msg: Any) -> None:
         kind = msg.get_type()
@@ -232,7 +301,11 @@ class ControllerNode:
             self._deferred = (due, t_ms, answer)
         if self.cfg.flight_log is not None:
             self._rows.append(np.concatenate([[t_ms / 1000.0], state.eta, eta_d, state.nu, row]))
-        if t_ms - self._last_tel_ms >= 1000.0 / self.cfg.telemetry_hz and self.ground.peers:
+        if (
+            self.telemetry_hz > 0
+            and t_ms - self._last_tel_ms >= 1000.0 / self.telemetry_hz
+            and self.ground.peers
+        ):
             self._last_tel_ms = t_ms
             self.ground.send_many(list(encode_state(state)))
 

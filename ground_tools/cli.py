@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 from auv_core.params import ParameterError, load_vehicle_params
@@ -79,7 +80,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_mission(args: argparse.Namespace) -> int:
     from auv_core.link.endpoint import Endpoint, parse_address
     from auv_core.link.mission_client import MissionTransferError, clear, download, upload
-    from ground_tools.missions import describe, read_wpl, write_wpl
+    from auv_core.link.wpl import describe, read_wpl, write_wpl
 
     if args.action == "show":
         print(describe(read_wpl(args.file)))
@@ -106,6 +107,29 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     finally:
         ep.close()
     return 0
+
+
+def _cmd_arm(args: argparse.Namespace) -> int:
+    from auv_core.link.commands import ACCEPTED, ARM_DISARM, command_long
+    from auv_core.link.endpoint import Endpoint, parse_address
+
+    ep = Endpoint.connect(parse_address(args.connect), sysid=255, compid=190)
+    want = 1.0 if args.command == "arm" else 0.0
+    try:
+        ep.send(command_long(ARM_DISARM, want))
+        deadline = time.monotonic() + args.timeout
+        while time.monotonic() < deadline:
+            for msg, _ in ep.poll(0.1):
+                if msg.get_type() == "COMMAND_ACK" and msg.command == ARM_DISARM:
+                    names = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED",
+                             3: "UNSUPPORTED", 4: "FAILED"}  # fmt: skip
+                    print(f"{args.command}: {names.get(msg.result, msg.result)}")
+                    return 0 if msg.result == ACCEPTED else 1
+        print(f"auv-ground: error: no COMMAND_ACK from {args.connect} within {args.timeout:g} s",
+              file=sys.stderr)  # fmt: skip
+        return 1
+    finally:
+        ep.close()
 
 
 def _cmd_fixed_time(args: argparse.Namespace) -> int:
@@ -227,6 +251,13 @@ def build_parser() -> argparse.ArgumentParser:
         a.add_argument("--connect", default="127.0.0.1:14550", metavar="HOST:PORT",
                        help="the controller's ground port (default 127.0.0.1:14550)")  # fmt: skip
         a.set_defaults(func=_cmd_mission)
+
+    for name, text in (("arm", "arm the vehicle (COMPONENT_ARM_DISARM)"), ("disarm", "disarm it")):
+        a = sub.add_parser(name, help=text, description=text)
+        a.add_argument("--connect", default="127.0.0.1:14550", metavar="HOST:PORT",
+                       help="the controller's ground port (default 127.0.0.1:14550)")  # fmt: skip
+        a.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the ACK")
+        a.set_defaults(func=_cmd_arm)
 
     ft = sub.add_parser(
         "fixed-time",

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from auv_core.link.mission import MissionItem
-from ground_tools.missions import read_wpl
+from auv_core.link.wpl import read_wpl
 from ground_tools.run import free_udp_port
 
 BIN = Path(sys.executable).parent
@@ -31,7 +31,8 @@ def controller(tmp_path: Path):  # type: ignore[no-untyped-def]
     log = tmp_path / "ctl.log"
     with log.open("w") as fh:
         proc = subprocess.Popen([str(BIN / "auv-controller"), "--vehicle",
-                                 f"127.0.0.1:{free_udp_port()}", "--ground", f"127.0.0.1:{port}"],
+                                 f"127.0.0.1:{free_udp_port()}", "--ground", f"127.0.0.1:{port}",
+                                 "--mission-store", str(tmp_path / "store.waypoints")],
                                 stdout=fh, stderr=subprocess.STDOUT)  # fmt: skip
     deadline = time.monotonic() + 120
     while "ground link on" not in log.read_text() and time.monotonic() < deadline:
@@ -87,3 +88,83 @@ def test_malformed_file_is_a_clear_error(tmp_path: Path) -> None:
     f.write_text("QGC WPL 110\n0\t1\t1\t16\t0\n")
     res = _mission("show", str(f))
     assert res.returncode == 2 and "line 2: 12 fields expected" in res.stderr
+
+
+def _start_controller(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen[bytes], str]:
+    port = free_udp_port()
+    log = tmp_path / "ctl2.log"
+    with log.open("w") as fh:
+        proc = subprocess.Popen([str(BIN / "auv-controller"), "--vehicle",
+                                 f"127.0.0.1:{free_udp_port()}", "--ground", f"127.0.0.1:{port}",
+                                 "--mission-store", "none", *extra], stdout=fh,
+                                stderr=subprocess.STDOUT)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while "ground link on" not in log.read_text() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    return proc, f"127.0.0.1:{port}"
+
+
+def _ack(address: str, command: int, *params: float) -> int:
+    from auv_core.link.commands import command_long
+    from auv_core.link.endpoint import Endpoint, parse_address
+
+    ep = Endpoint.connect(parse_address(address), sysid=255, compid=190)
+    try:
+        ep.send(command_long(command, *params))
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline:
+            for msg, _ in ep.poll(0.1):
+                if msg.get_type() == "COMMAND_ACK" and msg.command == command:
+                    assert (msg.target_system, msg.target_component) == (255, 190)
+                    return int(msg.result)
+        raise AssertionError("no COMMAND_ACK")
+    finally:
+        ep.close()
+
+
+def test_arm_disarm_and_unsupported_commands(tmp_path: Path) -> None:
+    proc, address = _start_controller(tmp_path, "--scenario", "2")
+    try:
+        arm = subprocess.run([str(BIN / "auv-ground"), "arm", "--connect", address],
+                             capture_output=True, text=True, timeout=30, check=False)  # fmt: skip
+        assert arm.returncode == 0 and "ACCEPTED" in arm.stdout, arm.stderr
+        assert _ack(address, 400, 0.0) == 0  # disarm: ACCEPTED
+        assert _ack(address, 21) == 3  # NAV_LAND: UNSUPPORTED, not silence
+        assert _ack(address, 511, 32, 100_000) == 0  # LOCAL_POSITION_NED at 10 Hz: ACCEPTED
+        assert _ack(address, 511, 999, 100_000) == 3  # a message it does not stream
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
+    bare, bare_address = _start_controller(tmp_path)  # nothing to follow
+    try:
+        assert _ack(bare_address, 400, 1.0) == 2  # arming DENIED
+    finally:
+        bare.terminate()
+        bare.wait(timeout=20)
+
+
+def test_active_mission_survives_a_restart(tmp_path: Path) -> None:
+    store, plan = tmp_path / "store.waypoints", tmp_path / "plan.waypoints"
+    plan.write_text(WPL)
+    for attempt in range(2):
+        port = free_udp_port()
+        log = tmp_path / f"ctl{attempt}.log"
+        with log.open("w") as fh:
+            proc = subprocess.Popen([str(BIN / "auv-controller"), "--vehicle",
+                                     f"127.0.0.1:{free_udp_port()}", "--ground",
+                                     f"127.0.0.1:{port}", "--mission-store", str(store)],
+                                    stdout=fh, stderr=subprocess.STDOUT)  # fmt: skip
+        try:
+            deadline = time.monotonic() + 120
+            while "ground link on" not in log.read_text() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            address = f"127.0.0.1:{port}"
+            if attempt == 0:
+                assert _mission("upload", str(plan), "--connect", address).returncode == 0
+            else:
+                assert "active mission of 4 items" in log.read_text()
+                down = _mission("download", "--connect", address)
+                assert "4 items" in down.stdout
+        finally:
+            proc.terminate()
+            proc.wait(timeout=20)

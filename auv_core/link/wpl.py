@@ -1,5 +1,8 @@
 """Mission files: QGC WPL 110 (``.waypoints``, as MAVProxy and Mission Planner write it).
 
+Used by the ground tools to read and write plans and by the controller to keep its active
+mission on disk across restarts.
+
 One item per line after the ``QGC WPL 110`` header, tab-separated: index, current, frame,
 command, param1-4, x, y, z, autocontinue. x and y are degrees in the global frames and metres in
 MAV_FRAME_LOCAL_NED (north, east; z down in metres). On the wire (MISSION_ITEM_INT) global x, y

@@ -1,0 +1,57 @@
+"""MAVLink commands (COMMAND_LONG, COMMAND_INT) and their COMMAND_ACK: the codec half.
+
+The controller decides what a command does; this module only turns the messages into a plain
+:class:`CommandRequest` and builds the acknowledgement addressed to the sender's own ids, so
+that every command gets an answer (MAV_RESULT_UNSUPPORTED rather than silence).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+
+ACCEPTED = int(mavlink.MAV_RESULT_ACCEPTED)
+TEMPORARILY_REJECTED = int(mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
+DENIED = int(mavlink.MAV_RESULT_DENIED)
+UNSUPPORTED = int(mavlink.MAV_RESULT_UNSUPPORTED)
+FAILED = int(mavlink.MAV_RESULT_FAILED)
+
+ARM_DISARM = int(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)
+SET_MESSAGE_INTERVAL = int(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)
+MISSION_START = int(mavlink.MAV_CMD_MISSION_START)
+
+
+@dataclass(frozen=True)
+class CommandRequest:
+    command: int
+    params: tuple[float, float, float, float, float, float, float]
+    source: tuple[int, int]  # the sender's system and component ids
+
+
+def parse_command(msg: Any) -> CommandRequest | None:
+    """The request carried by a COMMAND_LONG or COMMAND_INT (None for any other message)."""
+    kind = msg.get_type()
+    if kind == "COMMAND_LONG":
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+    elif kind == "COMMAND_INT":
+        p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
+    else:
+        return None
+    params = tuple(float(v) for v in p)
+    return CommandRequest(int(msg.command), params, (msg.get_srcSystem(), msg.get_srcComponent()))  # type: ignore[arg-type]
+
+
+def command_ack(req: CommandRequest, result: int) -> Any:
+    return mavlink.MAVLink_command_ack_message(
+        req.command, result, 0, 0, req.source[0], req.source[1]
+    )
+
+
+def command_long(command: int, *params: float, target: tuple[int, int] = (1, 1)) -> Any:
+    """A COMMAND_LONG for the vehicle (ground side)."""
+    p = [*params, *([0.0] * (7 - len(params)))]
+    return mavlink.MAVLink_command_long_message(target[0], target[1], command, 0, *p)
