@@ -61,7 +61,7 @@ from controller_service.controller import N_OUT, OUT_SLICES
 
 SYSID, COMPID = 1, 1
 _ATTITUDE_ID, _LOCAL_POSITION_NED_ID = 30, 32
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE, MAV_STATE_CRITICAL = 3, 4, 5
+MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 
 #: Flight-log arrays: name -> width (t is 1).
 FLIGHT_LOG = {
@@ -341,14 +341,20 @@ def write_flight_log(path: Path, rows: FloatArray) -> None:
             header += [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
         np.savetxt(tmp, rows, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
     else:
-        arrays: dict[str, Any] = {}
-        col = 0
-        for name, width in FLIGHT_LOG.items():
-            arrays[name] = rows[:, col] if width == 1 else rows[:, col : col + width]
-            col += width
+        arrays: dict[str, Any] = _columns(rows)
         with tmp.open("wb") as fh:
             np.savez(fh, **arrays)
     tmp.replace(path)
+
+
+def _columns(rows: FloatArray) -> dict[str, FloatArray]:
+    """Flight-log rows (n, width) split into the named arrays of FLIGHT_LOG."""
+    out: dict[str, FloatArray] = {}
+    col = 0
+    for name, width in FLIGHT_LOG.items():
+        out[name] = rows[:, col] if width == 1 else rows[:, col : col + width]
+        col += width
+    return out
 
 
 def read_flight_log(path: Path) -> dict[str, FloatArray]:
@@ -358,9 +364,4 @@ def read_flight_log(path: Path) -> dict[str, FloatArray]:
     else:
         with np.load(path) as data:
             return {name: np.asarray(data[name]) for name in FLIGHT_LOG}
-    out: dict[str, FloatArray] = {}
-    col = 0
-    for name, width in FLIGHT_LOG.items():
-        out[name] = rows[:, col] if width == 1 else rows[:, col : col + width]
-        col += width
-    return out
+    return _columns(rows)

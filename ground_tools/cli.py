@@ -110,7 +110,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
 
 
 def _cmd_arm(args: argparse.Namespace) -> int:
-    from auv_core.link.commands import ACCEPTED, ARM_DISARM, command_long
+    from auv_core.link.commands import ACCEPTED, ARM_DISARM, RESULT_NAMES, command_long
     from auv_core.link.endpoint import Endpoint, parse_address
 
     ep = Endpoint.connect(parse_address(args.connect), sysid=255, compid=190)
@@ -121,9 +121,7 @@ def _cmd_arm(args: argparse.Namespace) -> int:
         while time.monotonic() < deadline:
             for msg, _ in ep.poll(0.1):
                 if msg.get_type() == "COMMAND_ACK" and msg.command == ARM_DISARM:
-                    names = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED",
-                             3: "UNSUPPORTED", 4: "FAILED"}  # fmt: skip
-                    print(f"{args.command}: {names.get(msg.result, msg.result)}")
+                    print(f"{args.command}: {RESULT_NAMES.get(msg.result, msg.result)}")
                     return 0 if msg.result == ACCEPTED else 1
         print(f"auv-ground: error: no COMMAND_ACK from {args.connect} within {args.timeout:g} s",
               file=sys.stderr)  # fmt: skip

@@ -25,21 +25,34 @@ WPL = """QGC WPL 110
 """
 
 
-@pytest.fixture
-def controller(tmp_path: Path):  # type: ignore[no-untyped-def]
+def _start_controller(
+    tmp_path: Path, *extra: str, log_name: str = "ctl.log"
+) -> tuple[subprocess.Popen[bytes], str, Path]:
+    """An auv-controller on free loopback ports, once it serves its ground link."""
     port = free_udp_port()
-    log = tmp_path / "ctl.log"
+    log = tmp_path / log_name
     with log.open("w") as fh:
         proc = subprocess.Popen([str(BIN / "auv-controller"), "--vehicle",
                                  f"127.0.0.1:{free_udp_port()}", "--ground", f"127.0.0.1:{port}",
-                                 "--mission-store", str(tmp_path / "store.waypoints")],
-                                stdout=fh, stderr=subprocess.STDOUT)  # fmt: skip
+                                 *extra], stdout=fh, stderr=subprocess.STDOUT)  # fmt: skip
     deadline = time.monotonic() + 120
     while "ground link on" not in log.read_text() and time.monotonic() < deadline:
         time.sleep(0.05)
-    yield f"127.0.0.1:{port}", log
+    return proc, f"127.0.0.1:{port}", log
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> None:
     proc.terminate()
     proc.wait(timeout=20)
+
+
+@pytest.fixture
+def controller(tmp_path: Path):  # type: ignore[no-untyped-def]
+    proc, address, log = _start_controller(
+        tmp_path, "--mission-store", str(tmp_path / "store.waypoints")
+    )
+    yield address, log
+    _stop(proc)
 
 
 def _f32(item: MissionItem) -> MissionItem:
@@ -90,20 +103,6 @@ def test_malformed_file_is_a_clear_error(tmp_path: Path) -> None:
     assert res.returncode == 2 and "line 2: 12 fields expected" in res.stderr
 
 
-def _start_controller(tmp_path: Path, *extra: str) -> tuple[subprocess.Popen[bytes], str]:
-    port = free_udp_port()
-    log = tmp_path / "ctl2.log"
-    with log.open("w") as fh:
-        proc = subprocess.Popen([str(BIN / "auv-controller"), "--vehicle",
-                                 f"127.0.0.1:{free_udp_port()}", "--ground", f"127.0.0.1:{port}",
-                                 "--mission-store", "none", *extra], stdout=fh,
-                                stderr=subprocess.STDOUT)  # fmt: skip
-    deadline = time.monotonic() + 120
-    while "ground link on" not in log.read_text() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return proc, f"127.0.0.1:{port}"
-
-
 def _ack(address: str, command: int, *params: float) -> int:
     from auv_core.link.commands import command_long
     from auv_core.link.endpoint import Endpoint, parse_address
@@ -123,7 +122,7 @@ def _ack(address: str, command: int, *params: float) -> int:
 
 
 def test_arm_disarm_and_unsupported_commands(tmp_path: Path) -> None:
-    proc, address = _start_controller(tmp_path, "--scenario", "2")
+    proc, address, _ = _start_controller(tmp_path, "--mission-store", "none", "--scenario", "2")
     try:
         arm = subprocess.run([str(BIN / "auv-ground"), "arm", "--connect", address],
                              capture_output=True, text=True, timeout=30, check=False)  # fmt: skip
@@ -133,32 +132,24 @@ def test_arm_disarm_and_unsupported_commands(tmp_path: Path) -> None:
         assert _ack(address, 511, 32, 100_000) == 0  # LOCAL_POSITION_NED at 10 Hz: ACCEPTED
         assert _ack(address, 511, 999, 100_000) == 3  # a message it does not stream
     finally:
-        proc.terminate()
-        proc.wait(timeout=20)
-    bare, bare_address = _start_controller(tmp_path)  # nothing to follow
+        _stop(proc)
+    bare, bare_address, _ = _start_controller(  # nothing to follow
+        tmp_path, "--mission-store", "none", log_name="bare.log"
+    )
     try:
         assert _ack(bare_address, 400, 1.0) == 2  # arming DENIED
     finally:
-        bare.terminate()
-        bare.wait(timeout=20)
+        _stop(bare)
 
 
 def test_active_mission_survives_a_restart(tmp_path: Path) -> None:
     store, plan = tmp_path / "store.waypoints", tmp_path / "plan.waypoints"
     plan.write_text(WPL)
     for attempt in range(2):
-        port = free_udp_port()
-        log = tmp_path / f"ctl{attempt}.log"
-        with log.open("w") as fh:
-            proc = subprocess.Popen([str(BIN / "auv-controller"), "--vehicle",
-                                     f"127.0.0.1:{free_udp_port()}", "--ground",
-                                     f"127.0.0.1:{port}", "--mission-store", str(store)],
-                                    stdout=fh, stderr=subprocess.STDOUT)  # fmt: skip
+        proc, address, log = _start_controller(
+            tmp_path, "--mission-store", str(store), log_name=f"ctl{attempt}.log"
+        )
         try:
-            deadline = time.monotonic() + 120
-            while "ground link on" not in log.read_text() and time.monotonic() < deadline:
-                time.sleep(0.05)
-            address = f"127.0.0.1:{port}"
             if attempt == 0:
                 assert _mission("upload", str(plan), "--connect", address).returncode == 0
             else:
@@ -166,5 +157,4 @@ def test_active_mission_survives_a_restart(tmp_path: Path) -> None:
                 down = _mission("download", "--connect", address)
                 assert "4 items" in down.stdout
         finally:
-            proc.terminate()
-            proc.wait(timeout=20)
+            _stop(proc)

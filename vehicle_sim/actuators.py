@@ -13,8 +13,7 @@ infinity is rejected whole and the previous accepted command is held, so no inva
 reach the plant state.
 
 The plant applies these rules in its compiled step (``auv_core.kernels.plant_step``); the
-functions here are the plain reference the tests hold it to, and the conversions the other
-processes use.
+functions here are the plain reference the tests hold it to.
 """
 
 from __future__ import annotations
@@ -68,18 +67,3 @@ def targets_from_command(command: FloatArray, p: VehicleParams) -> FloatArray:
     shifter = c[X_G] * p.pitch_shifter.stroke_m
     roll = math.asin(c[Y_G] * math.sin(p.roll_masses.angle_max_rad))
     return np.array([thrust, rudder, shifter, roll])
-
-
-def command_from_targets(targets: FloatArray, p: VehicleParams) -> FloatArray:
-    """Inverse of :func:`targets_from_command`, for logging and for the controller's side."""
-    thrust, rudder, shifter, roll = (float(v) for v in targets)
-    prop = p.propeller
-    limit = prop.thrust_forward_max_N if thrust >= 0 else prop.thrust_reverse_max_N
-    return np.array(
-        [
-            thrust / limit if limit > 0 else 0.0,
-            rudder / p.rudder.angle_max_rad,
-            shifter / p.pitch_shifter.stroke_m,
-            math.sin(roll) / math.sin(p.roll_masses.angle_max_rad),
-        ]
-    )

@@ -15,14 +15,11 @@ from pymavlink.dialects.v20 import common as mavlink
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 
 ACCEPTED = int(mavlink.MAV_RESULT_ACCEPTED)
-TEMPORARILY_REJECTED = int(mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
 DENIED = int(mavlink.MAV_RESULT_DENIED)
 UNSUPPORTED = int(mavlink.MAV_RESULT_UNSUPPORTED)
-FAILED = int(mavlink.MAV_RESULT_FAILED)
 
 ARM_DISARM = int(mavlink.MAV_CMD_COMPONENT_ARM_DISARM)
 SET_MESSAGE_INTERVAL = int(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL)
-MISSION_START = int(mavlink.MAV_CMD_MISSION_START)
 
 
 @dataclass(frozen=True)
@@ -43,6 +40,14 @@ def parse_command(msg: Any) -> CommandRequest | None:
         return None
     params = tuple(float(v) for v in p)
     return CommandRequest(int(msg.command), params, (msg.get_srcSystem(), msg.get_srcComponent()))  # type: ignore[arg-type]
+
+
+#: MAV_RESULT names, for people reading an acknowledgement.
+RESULT_NAMES = {
+    int(v): k[len("MAV_RESULT_") :]
+    for k, v in vars(mavlink).items()
+    if k.startswith("MAV_RESULT_") and isinstance(v, int) and k != "MAV_RESULT_ENUM_END"
+}
 
 
 def command_ack(req: CommandRequest, result: int) -> Any:
