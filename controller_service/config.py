@@ -110,6 +110,7 @@ class Method1:
     z2: float = num(POS)
     eps_s: float = num(NONNEG)
     l_s: float = num(NONNEG)
+    boundary_layer: float = num(NONNEG)
     scale_by_mass: bool = flag()
 
 
@@ -123,6 +124,7 @@ class Method2:
     q1: float = num(POS)
     eps_s: float = num(NONNEG)
     l_s: float = num(NONNEG)
+    boundary_layer: float = num(NONNEG)
     scale_by_mass: bool = flag()
 
 
@@ -133,6 +135,7 @@ class Method3:
     l1: V6 = vec(6, POS)
     eps_s: float = num(NONNEG)
     l_s: float = num(NONNEG)
+    boundary_layer: float = num(NONNEG)
     scale_by_mass: bool = flag()
 
 

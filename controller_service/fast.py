@@ -38,7 +38,8 @@ C_MAXCORR, C_UMIN, C_UMAX, C_RATEMAX, C_THETAMAX, C_FILTER = 84, 85, 86, 87, 88,
 C_ANTIWINDUP, C_FLOOR, C_DT = 90, 91, 92
 C_B_K1, C_B_K2, C_B_EPS, C_B_LS, C_B_SCALE = 93, 94, 95, 96, 97  # baseline scalars
 C_W, C_XGMAX, C_YGMAX = 98, 99, 100
-N_CFG = 101
+C_B_PHI = 101  # baseline boundary layer (0: sign(S))
+N_CFG = 102
 
 M_AFT, M_1, M_2, M_3 = 0, 1, 2, 3
 
@@ -75,15 +76,18 @@ def pack_config(method: str, gains: Gains, model: VehicleParams, dt: float) -> F
         cfg[C_L_A : C_L_A + 6], cfg[C_L_B : C_L_B + 6], cfg[C_L_C : C_L_C + 6] = m1.l4, m1.l5, m1.l6
         cfg[C_B_K1], cfg[C_B_K2] = 2.0 * m1.z1 - 1.0, 2.0 * m1.z2 - 1.0
         cfg[C_B_EPS], cfg[C_B_LS], cfg[C_B_SCALE] = m1.eps_s, m1.l_s, float(m1.scale_by_mass)
+        cfg[C_B_PHI] = m1.boundary_layer
     elif method == "method2":
         m2 = gains.method2
         cfg[C_L_A : C_L_A + 6], cfg[C_L_B : C_L_B + 6] = m2.l2, m2.l3
         cfg[C_B_K1], cfg[C_B_K2] = m2.gamma1, m2.q1
         cfg[C_B_EPS], cfg[C_B_LS], cfg[C_B_SCALE] = m2.eps_s, m2.l_s, float(m2.scale_by_mass)
+        cfg[C_B_PHI] = m2.boundary_layer
     elif method == "method3":
         m3 = gains.method3
         cfg[C_L_A : C_L_A + 6] = m3.l1
         cfg[C_B_EPS], cfg[C_B_LS], cfg[C_B_SCALE] = m3.eps_s, m3.l_s, float(m3.scale_by_mass)
+        cfg[C_B_PHI] = m3.boundary_layer
     cfg[C_W], cfg[C_XGMAX], cfg[C_YGMAX] = (
         model.rigid_body.weight_N,
         model.x_g_max_m,
@@ -105,6 +109,12 @@ def _sig(x: float, k: float) -> float:
 @_jit
 def _sign(x: float) -> float:
     return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@_jit
+def _switch_unit(s: float, phi: float) -> float:
+    """sign(s) for phi = 0, else sat(s / phi) = clip(s / phi, -1, 1) (laws.switching)."""
+    return _sign(s) if phi == 0.0 else _clip(s / phi, -1.0, 1.0)
 
 
 @_jit
@@ -382,7 +392,9 @@ def controller_step(
                 s = e[i] + cfg[C_L_A + i] * ints[0, i] + cfg[C_L_B + i] * ints[1, i]
                 s += cfg[C_L_C + i] * ints[2, i]
                 shaping[i] = cfg[C_L_A + i] * r0 + cfg[C_L_B + i] * r1 + cfg[C_L_C + i] * e[i]
-                extra[i] = shaping[i] + cfg[C_B_EPS] * _sign(s) + cfg[C_B_LS] * s
+                extra[i] = (
+                    shaping[i] + cfg[C_B_EPS] * _switch_unit(s, cfg[C_B_PHI]) + cfg[C_B_LS] * s
+                )
             elif method == M_2:
                 ints[0, i] += e[i] * live * dt
                 x = ints[0, i]
@@ -391,11 +403,15 @@ def controller_step(
                 shaping[i] = (_sig(e[i], 2.0 - q1) / (q1 * cfg[C_L_B + i])) * (
                     1.0 + cfg[C_L_A + i] * g1 * abs(x) ** (g1 - 1.0)
                 )
-                extra[i] = cfg[C_B_EPS] * _sign(s) + cfg[C_B_LS] * s
+                extra[i] = cfg[C_B_EPS] * _switch_unit(s, cfg[C_B_PHI]) + cfg[C_B_LS] * s
             else:
                 ints[0, i] += e[i] * live * dt
                 s = e[i] + cfg[C_L_A + i] * ints[0, i]
-                extra[i] = cfg[C_L_A + i] * e[i] + cfg[C_B_EPS] * _sign(s) + cfg[C_B_LS] * s
+                extra[i] = (
+                    cfg[C_L_A + i] * e[i]
+                    + cfg[C_B_EPS] * _switch_unit(s, cfg[C_B_PHI])
+                    + cfg[C_B_LS] * s
+                )
             sliding[i] = s
         if method == M_2:
             _matvec(m, shaping, tmp)

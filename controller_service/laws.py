@@ -117,8 +117,14 @@ class _Integrals:
         return self.value
 
 
-def _switching(s: FloatArray, eps: float, l_s: float) -> FloatArray:
-    return eps * np.sign(s) + l_s * s
+def switching(s: FloatArray, eps: float, l_s: float, phi: float) -> FloatArray:
+    """eps sign(S) + l_s S (6,), or with a boundary layer phi > 0 eps sat(S / phi) + l_s S.
+
+    sat(x) = clip(x, -1, 1) equals sign(x) for |x| >= 1 and is continuous, so inside |S| < phi
+    the bang-bang of the printed laws becomes a gain eps / phi; phi = 0 is the paper's sign.
+    """
+    unit = np.sign(s) if phi == 0.0 else np.clip(s / phi, -1.0, 1.0)
+    return eps * unit + l_s * s
 
 
 class Method1Law:
@@ -126,7 +132,8 @@ class Method1Law:
 
     S = e + l4 int sig^(2 z1 - 1)(e) + l5 int sig^(2 z2 - 1)(e) + l6 int e
     tau = base - (l4 sig^(2 z1 - 1)(e) + l5 sig^(2 z2 - 1)(e) + l6 e) - eps sign(S) - l_s S
-    (the printed "l5 e" read as l6 e); with scale_by_mass the bracket terms are multiplied by M.
+    (the printed "l5 e" read as l6 e); with scale_by_mass the bracket terms are multiplied by M;
+    with boundary_layer phi > 0, sat(S / phi) replaces sign(S) (:func:`switching`).
     """
 
     name = "method1"
@@ -148,7 +155,7 @@ class Method1Law:
         ints = self.integrals.add(rates, frozen)
         s = e + self.l4 * ints[0] + self.l5 * ints[1] + self.l6 * ints[2]
         shaping = self.l4 * rates[0] + self.l5 * rates[1] + self.l6 * rates[2]
-        extra = shaping + _switching(s, self.g.eps_s, self.g.l_s)
+        extra = shaping + switching(s, self.g.eps_s, self.g.l_s, self.g.boundary_layer)
         tau = base - (m @ extra if self.g.scale_by_mass else extra)
         return LawOutput(tau=tau, sliding=s, lam=np.zeros(3))
 
@@ -158,7 +165,8 @@ class Method2Law:
 
     S = x + l2 sig^(gamma1)(x) + l3 sig^(q1)(e)
     tau = base - M l3^-1 (1/q1) sig^(2 - q1)(e) (1 + l2 gamma1 |x|^(gamma1 - 1))
-          - eps sign(S) - l_s S          (the switching terms times M with scale_by_mass)
+          - eps sign(S) - l_s S          (the switching terms times M with scale_by_mass;
+                                          sat(S / phi) replaces sign(S) with boundary_layer phi > 0)
     """
 
     name = "method2"
@@ -181,15 +189,16 @@ class Method2Law:
         shaping = (sig(e, 2.0 - g.q1) / (g.q1 * self.l3)) * (
             1.0 + self.l2 * g.gamma1 * np.abs(x) ** (g.gamma1 - 1.0)
         )
-        switching = _switching(s, g.eps_s, g.l_s)
-        tau = base - m @ shaping - (m @ switching if g.scale_by_mass else switching)
+        switch = switching(s, g.eps_s, g.l_s, g.boundary_layer)
+        tau = base - m @ shaping - (m @ switch if g.scale_by_mass else switch)
         return LawOutput(tau=tau, sliding=s, lam=np.zeros(3))
 
 
 class Method3Law:
     """Robust integral SMC (ref. [5]), as printed in Section 4.2:
 
-    S = e + l1 int e,  tau = base - l1 e - eps sign(S) - l_s S   (times M with scale_by_mass)
+    S = e + l1 int e,  tau = base - l1 e - eps sign(S) - l_s S   (times M with scale_by_mass;
+    sat(S / phi) replaces sign(S) with boundary_layer phi > 0)
     """
 
     name = "method3"
@@ -209,6 +218,6 @@ class Method3Law:
         g = self.g
         x = self.integrals.add(e[None, :], frozen)[0]
         s = e + self.l1 * x
-        extra = self.l1 * e + _switching(s, g.eps_s, g.l_s)
+        extra = self.l1 * e + switching(s, g.eps_s, g.l_s, g.boundary_layer)
         tau = base - (m @ extra if g.scale_by_mass else extra)
         return LawOutput(tau=tau, sliding=s, lam=np.zeros(3))

@@ -166,6 +166,9 @@ _FIELDS: dict[tuple[str, str], _Field] = {
     ("method1", "z2"): _Field("Z2", _HI_POWER, "exponent z2 of sig^(2 z2 - 1)"),
     ("method1", "eps_s"): _Field("EPS", _HI_FORCE, "switching gain eps_s on sign(S)"),
     ("method1", "l_s"): _Field("LS", _HI_FORCE, "switching gain l_s on S"),
+    ("method1", "boundary_layer"): _Field(
+        "BLAYER", _HI_WIDTH, "boundary layer phi: sat(S/phi) for sign(S), 0 off"
+    ),
     ("method1", "scale_by_mass"): _Field("MSCALE", _BOOL, "terms times M (0/1)"),
     ("method2", "l2"): _Field("L2", _HI_GAIN, "surface gain l2 on sig^(gamma1)(x)"),
     ("method2", "l3"): _Field("L3", _HI_GAIN, "surface gain l3 on sig^(q1)(e)"),
@@ -173,10 +176,16 @@ _FIELDS: dict[tuple[str, str], _Field] = {
     ("method2", "q1"): _Field("Q1", _HI_POWER, "exponent q1 of sig^(q1)(e)"),
     ("method2", "eps_s"): _Field("EPS", _HI_FORCE, "switching gain eps_s on sign(S)"),
     ("method2", "l_s"): _Field("LS", _HI_FORCE, "switching gain l_s on S"),
+    ("method2", "boundary_layer"): _Field(
+        "BLAYER", _HI_WIDTH, "boundary layer phi: sat(S/phi) for sign(S), 0 off"
+    ),
     ("method2", "scale_by_mass"): _Field("MSCALE", _BOOL, "switching terms times M (0/1)"),
     ("method3", "l1"): _Field("L1", _HI_GAIN, "surface gain l1 on int e"),
     ("method3", "eps_s"): _Field("EPS", _HI_FORCE, "switching gain eps_s on sign(S)"),
     ("method3", "l_s"): _Field("LS", _HI_FORCE, "switching gain l_s on S"),
+    ("method3", "boundary_layer"): _Field(
+        "BLAYER", _HI_WIDTH, "boundary layer phi: sat(S/phi) for sign(S), 0 off"
+    ),
     ("method3", "scale_by_mass"): _Field("MSCALE", _BOOL, "terms times M (0/1)"),
 }
 

@@ -149,6 +149,9 @@ def _closed_loop(
 
 SCALED = load_gains(DATA / "gains_baselines_scaled.toml")
 NO_WINDUP = replace(GAINS, guidance=replace(GAINS.guidance, anti_windup=False))
+SMOOTH = replace(SCALED, method1=replace(SCALED.method1, boundary_layer=0.05),
+                 method2=replace(SCALED.method2, boundary_layer=0.05),
+                 method3=replace(SCALED.method3, boundary_layer=0.05))  # fmt: skip
 
 
 @pytest.mark.parametrize(
@@ -157,6 +160,7 @@ NO_WINDUP = replace(GAINS, guidance=replace(GAINS.guidance, anti_windup=False))
         ("aftfontsmc", GAINS, 2), ("method1", GAINS, 2), ("method2", GAINS, 2),
         ("method3", GAINS, 2), ("method1", SCALED, 2), ("method2", SCALED, 2),
         ("method3", SCALED, 2), ("aftfontsmc", NO_WINDUP, 2), ("aftfontsmc", GAINS, 1),
+        ("method1", SMOOTH, 2), ("method2", SMOOTH, 2), ("method3", SMOOTH, 2),
     ],
 )  # fmt: skip
 def test_compiled_controller_equals_the_reference(method: str, gains: Gains, scenario: int) -> None:

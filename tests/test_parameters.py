@@ -63,7 +63,7 @@ def test_every_gains_leaf_is_one_parameter() -> None:
     covered = Counter((p.section, p.field, p.index) for p in PARAMS)
     assert set(covered) == set(_leaves(GAINS))
     assert max(covered.values()) == 1
-    assert len(IDS) == 130
+    assert len(IDS) == 133
 
 
 @pytest.mark.parametrize(
@@ -74,6 +74,7 @@ def test_every_gains_leaf_is_one_parameter() -> None:
         ("ADP_PHI_2", ("adaptive", "phi", 2)),  # 3-vector: k
         ("GDN_ILIM_Z", ("guidance", "integral_limit", 2)),
         ("M2_GAMMA1", ("method2", "gamma1", None)),
+        ("M3_BLAYER", ("method3", "boundary_layer", None)),
         ("GDN_MODE", ("guidance", "mode", None)),
     ],
 )
@@ -240,6 +241,7 @@ CHANGES = [
     ("aftfontsmc", "ADP_PHI_0", 0.3), ("aftfontsmc", "ADP_LAM0_1", 2.0),
     ("aftfontsmc", "KIN_KETA_PSI", 2.0), ("aftfontsmc", "GDN_ANTIWINDUP", 0.0),
     ("method1", "M1_L4_U", 1.6), ("method2", "M2_L3_R", 2.4), ("method3", "M3_EPS", 3.0),
+    ("method1", "M1_BLAYER", 5.0), ("method2", "M2_BLAYER", 5.0), ("method3", "M3_BLAYER", 5.0),
 ]  # fmt: skip
 
 
