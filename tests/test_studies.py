@@ -74,7 +74,9 @@ def test_reproduce_cli_writes_the_json_schema_and_the_series(tmp_path: Path) -> 
     }  # fmt: skip
     assert [r["method"] for r in doc["runs"]] == ["aftfontsmc", "method3"]
     keys = {"method", "subcase", "mae", "mse", "sliding_convergence_s", "input_total_variation",
-            "final_position_error_m", "settling_time_s", "wall_s", "realtime_factor"}  # fmt: skip
+            "final_position_error_m", "settling_time_s", "wall_s", "realtime_factor",
+            "window_s", "mae_steady", "mse_steady", "saturation_fraction", "verdict",
+            "settled"}  # fmt: skip
     for run in doc["runs"]:
         assert set(run) == keys
         assert set(run["mae"]) == {"x", "y", "z", "phi", "theta", "psi", "total"}
