@@ -78,7 +78,9 @@ def bench_plant(p: VehicleParams, *, repeats: int = 20000, duration_s: float = 1
     }
 
 
-def run_bench(*, json_path: Path | None, quick: bool = False) -> dict[str, Any]:
+def run_bench(
+    *, json_path: Path | None, quick: bool = False, only: set[str] | None = None
+) -> dict[str, Any]:
     """Run every benchmark, print the figures, and write them to ``json_path``."""
     p = load_vehicle_params()
     # Warm-up: compile (or load from the numba cache) before timing anything.
@@ -86,22 +88,29 @@ def run_bench(*, json_path: Path | None, quick: bool = False) -> dict[str, Any]:
     results: dict[str, Any] = {}
     repeats = 2000 if quick else 20000
     duration = 100.0 if quick else 1000.0
-    results.update(bench_plant(p, repeats=repeats, duration_s=duration))
-    results.update(bench_fractional(steps=20_000 if quick else 100_000))
-    results.update(bench_mission_path(repeats=2000 if quick else 20_000))
-    results.update(
-        bench_closed_loop(
+    groups: dict[str, Callable[[], dict[str, Any]]] = {
+        "plant": lambda: bench_plant(p, repeats=repeats, duration_s=duration),
+        "fractional": lambda: bench_fractional(steps=20_000 if quick else 100_000),
+        "mission_path": lambda: bench_mission_path(repeats=2000 if quick else 20_000),
+        "closed_loop": lambda: bench_closed_loop(
             duration_s=100.0 if quick else 1000.0, rss_duration_s=1100.0 if quick else 10_000.0
-        )
-    )
-    results.update(bench_telemetry(duration_s=100.0 if quick else 300.0, repeats=2 if quick else 5))
-    results.update(
-        bench_transport(
+        ),
+        "telemetry": lambda: bench_telemetry(
+            duration_s=100.0 if quick else 300.0, repeats=2 if quick else 5
+        ),
+        "transport": lambda: bench_transport(
             cycles=1000 if quick else 5000,
             lockstep_s=10.0 if quick else 60.0,
             realtime_s=3.0 if quick else 10.0,
-        )
-    )
+        ),
+        "sweep": lambda: bench_sweep(points=4 if quick else 8, rounds=1 if quick else 2),
+    }
+    unknown = set(only or ()) - set(groups)
+    if unknown:
+        raise ValueError(f"unknown benchmark group {sorted(unknown)}; known: {', '.join(groups)}")
+    for name, fn in groups.items():
+        if only is None or name in only:
+            results.update(fn())
     results["machine_cores"] = _cores()
     results["quick"] = quick
     width = max(len(k) for k in results)
@@ -305,4 +314,39 @@ def bench_transport(
         "realtime_latency_ms_p50": real["latency_ms_p50"],
         "realtime_latency_ms_p99": real["latency_ms_p99"],
         "realtime_period_jitter_ms_p99": real["period_jitter_ms_p99"],
+    }
+
+
+def bench_sweep(*, points: int = 8, rounds: int = 2, duration_s: float = 500.0) -> dict[str, Any]:
+    """sweep_parallel_efficiency and sweep_points_per_s: the same points on 1 and 2 workers.
+
+    Rounds alternate 1 and 2 workers (a fresh output folder each time, so nothing resumes)
+    and the medians are compared: speed-up over one worker divided by the worker count.
+    """
+    import tempfile
+
+    from ground_tools.sweep.runner import run_points
+    from ground_tools.sweep.spec import sweep_from_dict
+
+    spec = {"sweep": {"scenario": 2, "duration_s": duration_s},
+            "axes": {"seed": list(range(1, points + 1))}}  # fmt: skip
+    pts = list(sweep_from_dict(spec, source="<bench>", base=Path(".")).points)
+    workers = min(2, _cores())
+    times: dict[int, list[float]] = {1: [], workers: []}
+    for _ in range(rounds):
+        for n in (1, workers):
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                run_points(pts, out_dir=Path(tmp), workers=n, stream=None)
+                times[n].append(time.perf_counter() - t0)
+    t1, tn = statistics.median(times[1]), statistics.median(times[workers])
+    return {
+        "sweep_points": points,
+        "sweep_point_sim_s": duration_s,
+        "sweep_workers": workers,
+        "sweep_wall_1_worker_s": t1,
+        "sweep_wall_s": tn,
+        "sweep_points_per_s": points / tn,
+        "sweep_points_per_s_1_worker": points / t1,
+        "sweep_parallel_efficiency": (t1 / tn) / workers,
     }

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -17,8 +18,10 @@ Ground tools for the AUV2000 controller stack.
 Against a running auv-controller (its ground port, --connect, default 127.0.0.1:14550):
 mission, arm, disarm, start, mode, status and param. The main job end to end, processes
 included: demo (what `make demo` runs). The paper's studies in-process (reproduce) and through
-the real processes (run), the fixed-time check (fixed-time), open-loop trials of the simulated
-vehicle (manoeuvre) and the benchmarks (bench).
+the real processes (run), Monte Carlo sweeps over seeds, starts and model errors with their
+statistics (sweep, locally or on a Dask cluster), a common tuning search for every method
+(tune), the fixed-time check (fixed-time), open-loop trials of the simulated vehicle
+(manoeuvre) and the benchmarks (bench).
 
 Exit codes: 0 done, 1 the vehicle refused or did not answer (or a run failed), 2 bad input.
 """
@@ -27,7 +30,7 @@ Exit codes: 0 done, 1 the vehicle refused or did not answer (or a run failed), 2
 def _cmd_bench(args: argparse.Namespace) -> int:
     from ground_tools.bench import run_bench
 
-    run_bench(json_path=args.json, quick=args.quick)
+    run_bench(json_path=args.json, quick=args.quick, only=set(args.only) if args.only else None)
     return 0
 
 
@@ -47,7 +50,18 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
     if not (args.duration > 0 and args.dt > 0):
         raise ValueError("--duration and --dt must be positive")
+    from ground_tools.sweep.setup import parse_factors, parse_start, with_model_factors
+
+    current = _current(args.current)
+    if not args.window >= 0:
+        raise ValueError("--window must be at least 0 s")
+    model = load_nominal_model(args.model)
+    if args.nominal_perturbation:
+        model = with_model_factors(model, parse_factors(args.nominal_perturbation))
     reproduce(
+        start=parse_start(args.initial_state) if args.initial_state else None,
+        current_n=current,
+        window_s=args.window,
         scenario=args.scenario,
         methods=args.methods,
         duration_s=args.duration,
@@ -56,13 +70,26 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
         disturbance=args.disturbance,
         plant_params=load_vehicle_params(args.vehicle),
         gains=load_gains(args.gains),
-        model=load_nominal_model(args.model),
+        model=model,
         json_path=args.json,
         out_dir=args.out,
         rerun=args.rerun,
         rerun_hz=args.rerun_hz,
     )
     return 0
+
+
+def _current(text: str | None) -> tuple[float, float, float]:
+    """``--current N,E,D`` in m/s."""
+    if not text:
+        return (0.0, 0.0, 0.0)
+    try:
+        parts = tuple(float(p) for p in text.split(","))
+    except ValueError:
+        raise ValueError(f"--current {text!r}: three numbers N,E,D in m/s") from None
+    if len(parts) != 3 or not all(math.isfinite(p) and abs(p) <= 5.0 for p in parts):
+        raise ValueError(f"--current {text!r}: three finite numbers N,E,D within +-5 m/s")
+    return (parts[0], parts[1], parts[2])
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -326,6 +353,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--quick", action="store_true", help="fewer repetitions and a 100 s run (smoke test)"
     )
+    bench.add_argument("--only", nargs="+", metavar="GROUP",
+                       help="run only these groups: plant fractional mission_path closed_loop\n"
+                       "telemetry transport sweep")  # fmt: skip
     bench.set_defaults(func=_cmd_bench)
 
     rep = sub.add_parser(
@@ -376,6 +406,16 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PARAMS.toml",
         help="the simulated vehicle (default AUV2000)",
     )
+    rep.add_argument("--initial-state", metavar="START",
+                     help="start somewhere else (Scenario 1: instead of its four): paper,\n"
+                     "on_reference, on_reference_moving, or a TOML table such as\n"
+                     "'{from = \"reference\", depth_offset_m = 3}' (see studies/)")  # fmt: skip
+    rep.add_argument("--current", metavar="N,E,D", help="a constant current, m/s NED")
+    rep.add_argument("--window", type=float, default=100.0, metavar="S",
+                     help="steady-state metrics from this time on (default 100 s)")  # fmt: skip
+    rep.add_argument("--nominal-perturbation", metavar="NAME=K,...",
+                     help="scale the controller's model: mass, added_mass, damping, bg\n"
+                     "(e.g. mass=1.2,damping=0.8)")  # fmt: skip
     rep.add_argument("--rerun", default="off", metavar="SINK", help=RERUN_HELP)
     rep.add_argument(
         "--rerun-hz",
@@ -514,6 +554,13 @@ def build_parser() -> argparse.ArgumentParser:
     rpt.add_argument("--plots", type=Path, metavar="DIR", help="write PNG figures here")
     rpt.add_argument("--recover", action="store_true", help="recover a killed run's .rrd first")
     rpt.set_defaults(func=_cmd_report)
+
+    from ground_tools.sweep.cli import register as register_sweep
+
+    register_sweep(sub)
+    from ground_tools.tune import register as register_tune
+
+    register_tune(sub)
 
     from ground_tools.demo import DEFAULT_MISSION
 

@@ -23,6 +23,8 @@ from controller_service.fast import make_controller
 from controller_service.telemetry import Tap, actuator_limits, make_tap
 from ground_tools.closed_loop import RunRecord, run_closed_loop
 from ground_tools.metrics import DOF, SLIDING, run_metrics
+from ground_tools.sweep.setup import initial_state
+from ground_tools.sweep.spec import InitialState
 from vehicle_sim import plant
 from vehicle_sim.disturbances import make_disturbance
 
@@ -66,6 +68,14 @@ class StudySpec:
     dt_s: float
     seed: int
     disturbance: str | None = None  # default: the scenario's own (eq. 57 or 58)
+    current_n: tuple[float, float, float] = (0.0, 0.0, 0.0)  # a constant current, m/s NED
+    window_s: float = 100.0  # steady-state metrics from this time on
+    start: InitialState | None = None  # default: the paper's start of each subcase
+
+
+def subcases_of(spec: StudySpec) -> tuple[int, ...]:
+    """The subcases a study runs: one when a start is given (it replaces the paper's)."""
+    return (1,) if spec.start is not None else subcases(spec.scenario)
 
 
 def subcases(scenario: int) -> tuple[int, ...]:
@@ -80,20 +90,26 @@ def run_one(
     plant_params: VehicleParams,
     gains: Gains,
     model: VehicleParams,
+    initial_state: plant.PlantState | None = None,
     progress: Callable[[float], None] | None = None,
     tap: Tap | None = None,
     run: str = "",
 ) -> RunRecord:
-    """One closed-loop run of a scenario with one method."""
-    dist = make_disturbance(spec.disturbance or f"scenario{spec.scenario}", seed=spec.seed)
+    """One closed-loop run of a scenario with one method (``auv-ground reproduce`` and
+    ``sweep`` both come here); ``initial_state`` defaults to the paper's start of ``subcase``."""
+    dist = make_disturbance(
+        spec.disturbance or f"scenario{spec.scenario}", seed=spec.seed, current_n=spec.current_n
+    )
     controller = make_controller(method=method, gains=gains, model=model, dt=spec.dt_s)
+    if initial_state is None:
+        initial_state = plant.initial_state(eta=scenario_initial_eta(spec.scenario, subcase))
     return run_closed_loop(
         plant_params=plant_params,
         controller=controller,
         reference=scenario_reference(spec.scenario),
         duration=spec.duration_s,
         dt=spec.dt_s,
-        initial_state=plant.initial_state(eta=scenario_initial_eta(spec.scenario, subcase)),
+        initial_state=initial_state,
         disturbance=dist,
         progress=progress,
         tap=tap,
@@ -150,16 +166,17 @@ def run_study(
     """
     runs = []
     for method in spec.methods:
-        for sub in subcases(spec.scenario):
+        for sub in subcases_of(spec):
             label = f"{method} subcase {sub}" if spec.scenario == 1 else method
             cb = progress.start(label) if progress is not None else None
+            start = None if spec.start is None else initial_state(spec.start, spec.scenario, sub)
             rec = run_one(
                 spec, method, sub, plant_params=plant_params, gains=gains, model=model,
-                progress=cb, tap=tap, run=run_name(spec.scenario, method, sub),
+                initial_state=start, progress=cb, tap=tap, run=run_name(spec.scenario, method, sub),
             )  # fmt: skip
             if progress is not None:
                 progress.finish_run()
-            entry = {"method": method, "subcase": sub, **run_metrics(rec)}
+            entry = {"method": method, "subcase": sub, **run_metrics(rec, window_s=spec.window_s)}
             runs.append(entry)
             if out_dir is not None:
                 save_record(out_dir / f"scenario{spec.scenario}_{method}_sub{sub}.npz", rec)
@@ -169,6 +186,9 @@ def run_study(
         "dt_s": spec.dt_s,
         "seed": spec.seed,
         "disturbance": spec.disturbance or f"scenario{spec.scenario}",
+        "current_n": list(spec.current_n),
+        "window_s": spec.window_s,
+        "initial_state": None if spec.start is None else spec.start.label,
         "runs": runs,
     }
 
@@ -239,6 +259,24 @@ def format_report(doc: dict[str, Any]) -> str:
                 f"{r['final_position_error_m']:15.3f}"
             )
         lines.append("(MAE, MSE x 10^-2; settling: last time the position error exceeds 0.5 m)")
+    if doc.get("initial_state") or any(doc.get("current_n") or ()):
+        lines.append(f"start: {doc.get('initial_state') or 'the paper'}, current "
+                     f"{doc.get('current_n')} m/s NED")  # fmt: skip
+    lines.append("")
+    lines.append(f"Steady state (t >= {doc.get('window_s', 100.0):g} s) and the settled verdict "
+                 "(ground_tools/metrics.py):")  # fmt: skip
+    for r in runs:
+        steady = r["mae_steady"]["total"]
+        v = r["verdict"]
+        amp = (f"theta amplitude {v['theta_amplitude_deg']:.2f} deg, position amplitude "
+               f"{v['position_amplitude_m']:.3f} m" if v["theta_amplitude_deg"] is not None
+               else "")  # fmt: skip
+        period = f", period {v['period_s']:.1f} s" if v.get("period_s") else ""
+        lines.append(
+            f"  {r['method']:<11}{'sub ' + str(r['subcase']) if scenario == 1 else '':<6}"
+            f"MAE(total) {'-' if steady is None else f'{100 * steady:.2f}':>7}  "
+            f"{v['verdict']:<12} {amp}{period}"
+        )
     lines.append("")
     lines.append("Sliding-variable convergence (s, first time within 5% of its peak, after it):")
     for r in runs:
@@ -282,6 +320,9 @@ def reproduce(
     out_dir: Path | None,
     rerun: str = "off",
     rerun_hz: float = 20.0,
+    start: InitialState | None = None,
+    current_n: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    window_s: float = 100.0,
 ) -> dict[str, Any]:
     """The ``auv-ground reproduce`` command: run, print, write."""
     if methods is None:
@@ -289,9 +330,10 @@ def reproduce(
     for m in methods:
         if m not in METHODS:
             raise ValueError(f"unknown method {m!r}; choose from {', '.join(METHODS)}")
-    spec = StudySpec(scenario, tuple(methods), duration_s, dt_s, seed, disturbance)
-    bar = ProgressBar(len(spec.methods) * len(subcases(scenario)))
-    names = [run_name(scenario, m, s) for m in spec.methods for s in subcases(scenario)]
+    spec = StudySpec(scenario, tuple(methods), duration_s, dt_s, seed, disturbance,
+                     current_n=current_n, window_s=window_s, start=start)  # fmt: skip
+    bar = ProgressBar(len(spec.methods) * len(subcases_of(spec)))
+    names = [run_name(scenario, m, s) for m in spec.methods for s in subcases_of(spec)]
     tap = make_tap(rerun, runs=names, limits=actuator_limits(plant_params), hz=rerun_hz)
     t0 = time.perf_counter()
     try:

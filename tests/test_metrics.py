@@ -245,12 +245,12 @@ NOMINAL = load_nominal_model()
 
 @cache
 def _scenario2(method: str, start: str, duration: float) -> RunRecord:
-    """Scenario 2 under its disturbance (eq. 58, seed 1), at rest from ``start``."""
-    eta0 = (
-        scenario_initial_eta(2)
-        if start == "paper"
-        else tuple(scenario_reference(2).sample(0.0).eta_d)
-    )
+    """Scenario 2 under its disturbance (eq. 58, seed 1), at rest from ``start``: the paper's
+    start, or the reference at t = 0 three metres deeper ("deeper")."""
+    eta0 = list(scenario_initial_eta(2))
+    if start == "deeper":
+        eta0 = list(scenario_reference(2).sample(0.0).eta_d)
+        eta0[2] += 3.0
     return run_closed_loop(
         plant_params=P,
         controller=make_controller(method=method, gains=GAINS, model=NOMINAL, dt=DT),
@@ -274,15 +274,16 @@ def test_scenario2_from_the_paper_start_settles() -> None:
     json.dumps(m, allow_nan=False)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="reported to lock into a pitch limit cycle (theta about 51 deg peak to peak), but "
-    "measured here it settles: theta amplitude 0.35 deg, position amplitude 0.025 m, median "
-    "0.037 m, drift -0.003 m over 100-1000 s; the verdict is right for the run as it is",
-)
-def test_scenario2_started_on_the_reference_locks_into_a_pitch_limit_cycle() -> None:
-    v = run_metrics(_scenario2("aftfontsmc", "reference", 1000.0))["verdict"]
-    assert v["verdict"] == "limit_cycle", v
+def test_scenario2_three_metres_below_the_reference_locks_into_a_pitch_limit_cycle() -> None:
+    # Found by studies/initial_states.toml: the shipped gains ask for more pitch acceleration
+    # than the shifter gives, and the loop locks into a relay oscillation at the hull's pitch
+    # period (theta +-25 deg, x_G on its stops more than half the time).
+    m = run_metrics(_scenario2("aftfontsmc", "deeper", 1000.0))
+    v = m["verdict"]
+    assert v["verdict"] == "limit_cycle" and m["settled"] is False, v
+    assert v["theta_amplitude_deg"] > 5.0 * THETA_AMPLITUDE_DEG
+    assert v["period_s"] is not None and 10.0 < v["period_s"] < 20.0
+    assert m["saturation_fraction"]["x_G"] > 0.3
 
 
 def test_method1_as_printed_drifts_away() -> None:

@@ -1,0 +1,1 @@
+"""Monte Carlo sweeps of closed-loop runs: specs, runners, statistics."""
