@@ -36,15 +36,14 @@ restarts, :func:`write_gains_overlay`.
 from __future__ import annotations
 
 import math
-import os
 import re
 import sys
-import tempfile
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, get_type_hints
 
 from auv_core.config import NONNEG, POS
+from auv_core.files import write_atomic
 from controller_service.config import Gains, GainsError, gains_from_dict, load_gains
 
 #: MAV_PARAM_TYPE values (the MAVLink common dialect; only the link package imports pymavlink).
@@ -417,19 +416,7 @@ def overlay_toml(gains: Gains) -> str:
 
 def write_gains_overlay(path: str | Path, gains: Gains) -> Path:
     """Write :func:`overlay_toml` atomically (a temporary file renamed over ``path``)."""
-    path = Path(path)
-    text = overlay_toml(gains)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomic(path, overlay_toml(gains))
 
 
 def default_doc_path() -> Path:

@@ -7,10 +7,11 @@ The same search for every method, so that a comparison is of laws and not of who
   (its method axis replaced by METHOD) and runs them through the sweep runner.
 - **Space:** :data:`SHARED` (the outer loop every method uses: the attitude gain kappa_eta
   for theta and psi, the position-gain scale, the guidance bounds) plus the method's own
-  gains in :data:`OWN`. Vector gains are tuned as two groups, the linear (u, v, w) and the
-  angular (p, q, r) elements, each set to one value; exponents stay as the paper gives them.
-  The baselines may choose the smoothing AFtFoNTSMC has (a boundary layer instead of sign,
-  and scaling by M).
+  gains in :data:`OWN`, each searched as a factor on its shipped value (log-uniform; the
+  shipped gains are factor 1 and the first trial). Vector gains are two groups, the linear
+  (u, v, w) and the angular (p, q, r) elements, each with one factor; exponents stay as the
+  paper gives them. The baselines may also choose the smoothing AFtFoNTSMC has (a boundary
+  layer instead of sign, searched as a value in [0, 0.5], and scaling by M, 0 or 1).
 - **Objective** (lower is better), over the points of one spec:
   ``J = median steady-state total MAE (x 10^-2) + 10 x unsettled fraction + chattering``,
   where a failed point counts as unsettled with a steady MAE of :data:`FAILED_MAE`, and
@@ -40,12 +41,18 @@ FAILED_MAE = 100.0  # x 10^-2: a failed run scores as a 1 m / 1 rad mean error
 
 @dataclass(frozen=True)
 class Knob:
-    """One searched value, written to every id in ``ids``."""
+    """One searched number, applied to every id in ``ids``.
+
+    ``scale`` knobs are factors on the shipped value of each id (1.0 is the shipped gains
+    exactly, also for a vector whose elements differ); the others set the value itself (a
+    boundary layer whose shipped value is 0, a 0/1 switch).
+    """
 
     name: str
     ids: tuple[str, ...]
     low: float
     high: float
+    scale: bool = True
     log: bool = True
     integer: bool = False  # 0/1 switches
 
@@ -57,9 +64,9 @@ def _vec(prefix: str, name: str, low: float, high: float) -> tuple[Knob, Knob]:
 
 SHARED: tuple[Knob, ...] = (
     Knob("kappa_eta_attitude", ("KIN_KETA_THETA", "KIN_KETA_PSI"), 0.1, 1.5),
-    Knob("position_gain_scale", ("GDN_PSCALE",), 0.1, 0.6),
-    Knob("max_correction", ("GDN_MAXCORR",), 0.2, 1.0),
-    Knob("rate_max", ("GDN_RATEMAX",), 0.05, 0.4),
+    Knob("position_gain_scale", ("GDN_PSCALE",), 1 / 3, 2.0),
+    Knob("max_correction", ("GDN_MAXCORR",), 0.4, 2.0),
+    Knob("rate_max", ("GDN_RATEMAX",), 0.25, 2.0),
 )
 
 
@@ -68,15 +75,15 @@ def _smoothing(prefix: str) -> tuple[Knob, ...]:
     return (
         Knob(f"{prefix}_eps", (f"{prefix}_EPS",), 0.01, 100.0),
         Knob(f"{prefix}_ls", (f"{prefix}_LS",), 0.01, 100.0),
-        Knob(f"{prefix}_blayer", (f"{prefix}_BLAYER",), 0.0, 0.5, log=False),
-        Knob(f"{prefix}_mscale", (f"{prefix}_MSCALE",), 0, 1, log=False, integer=True),
+        Knob(f"{prefix}_blayer", (f"{prefix}_BLAYER",), 0.0, 0.5, scale=False, log=False),
+        Knob(f"{prefix}_mscale", (f"{prefix}_MSCALE",), 0, 1, scale=False, log=False, integer=True),
     )
 
 
 OWN: dict[str, tuple[Knob, ...]] = {
-    "aftfontsmc": (*_vec("FNT_X1", "X1", 0.3, 6.0), *_vec("FNT_X2", "X2", 0.3, 6.0),
-                   *_vec("RCH_X3", "X3", 0.3, 10.0), *_vec("RCH_X4", "X4", 0.3, 10.0),
-                   Knob("phi", ("ADP_PHI_0", "ADP_PHI_1", "ADP_PHI_2"), 0.003, 0.3)),
+    "aftfontsmc": (*_vec("FNT_X1", "X1", 0.2, 5.0), *_vec("FNT_X2", "X2", 0.2, 5.0),
+                   *_vec("RCH_X3", "X3", 0.2, 5.0), *_vec("RCH_X4", "X4", 0.2, 5.0),
+                   Knob("phi", ("ADP_PHI_0", "ADP_PHI_1", "ADP_PHI_2"), 0.1, 10.0)),
     "method1": (*_vec("M1_L4", "l4", 0.1, 10.0), *_vec("M1_L5", "l5", 0.1, 10.0),
                 *_vec("M1_L6", "l6", 0.1, 10.0), *_smoothing("M1")),
     "method2": (*_vec("M2_L2", "l2", 0.1, 10.0), *_vec("M2_L3", "l3", 0.1, 10.0),
@@ -122,8 +129,17 @@ def _strokes_per_100s(record: dict[str, Any]) -> float:
 
 
 def candidate_params(knobs: tuple[Knob, ...], values: dict[str, float]) -> dict[str, float]:
-    """Parameter ids and values of one candidate."""
-    return {pid: float(values[k.name]) for k in knobs for pid in k.ids}
+    """Parameter ids and values of one candidate (factors applied to the shipped values)."""
+    from controller_service.config import load_gains
+    from controller_service.parameters import ParamTable
+
+    shipped = ParamTable.from_gains(load_gains())
+    out = {}
+    for k in knobs:
+        for pid in k.ids:
+            v = float(values[k.name])
+            out[pid] = shipped.value(pid) * v if k.scale else v
+    return out
 
 
 def _with_params(points: list[Any], method: str, params: dict[str, float]) -> list[Any]:
@@ -185,7 +201,7 @@ def tune(
     study = optuna.create_study(direction="minimize",
                                 sampler=optuna.samplers.TPESampler(seed=seed))  # fmt: skip
     default_params = _defaults(knobs)
-    # The shipped gains (clipped into the box) are the first trial: tuning can only improve.
+    # The shipped gains are the first trial: the search starts from what ships.
     study.enqueue_trial({k.name: int(default_params[k.name]) if k.integer else
                          default_params[k.name] for k in knobs})  # fmt: skip
     history = []
@@ -235,19 +251,17 @@ def tune(
 
 
 def _defaults(knobs: tuple[Knob, ...]) -> dict[str, float]:
-    """Each knob's value in the shipped gains (its first id's), clipped into the search box."""
+    """The knob values that give the shipped gains: factor 1, or the shipped value itself."""
     from controller_service.config import load_gains
     from controller_service.parameters import ParamTable
 
     table = ParamTable.from_gains(load_gains())
     out = {}
     for k in knobs:
-        v = table.value(k.ids[0])
-        out[k.name] = float(min(max(v, k.low), k.high))
-        if k.log and out[k.name] <= 0:
-            out[k.name] = k.low
-        if k.integer:
-            out[k.name] = float(round(out[k.name]))
+        v = 1.0 if k.scale else table.value(k.ids[0])
+        if not k.low <= v <= k.high:
+            raise ValueError(f"knob {k.name}: the shipped value {v:g} lies outside its box")
+        out[k.name] = float(round(v)) if k.integer else v
     return out
 
 
