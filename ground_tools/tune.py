@@ -159,6 +159,14 @@ def _unique_by_key(points: list[Any]) -> list[Any]:
     return out
 
 
+def _scene(point: Any) -> tuple[Any, ...]:
+    """What a run meets, whatever its length or gains: a test point with the same scene as a
+    training point replays it (the disturbance depends on the seed only), so it is not held
+    out."""
+    return (point.scenario, point.subcase, point.seed, point.initial, point.current_n,
+            point.perturbation, point.vehicle)  # fmt: skip
+
+
 def tune(
     *,
     method: str,
@@ -186,9 +194,10 @@ def tune(
     knobs = space(method)
     train_pts = _unique_by_key(_with_params(list(load_sweep(train).points), method, {}))
     test_pts = _unique_by_key(_with_params(list(load_sweep(test).points), method, {}))
-    overlap = {p.pair for p in train_pts} & {p.pair for p in test_pts}
+    overlap = {_scene(p) for p in train_pts} & {_scene(p) for p in test_pts}
     if overlap:
-        raise ValueError(f"{len(overlap)} test points are also training points: hold them out")
+        raise ValueError(f"{len(overlap)} test points share a disturbance seed and a start with "
+                         "training points: hold them out")  # fmt: skip
     store = out_dir / method
 
     def evaluate(points: list[Any], params: dict[str, float]) -> tuple[dict[str, float], list]:
