@@ -649,3 +649,24 @@ def test_local_and_dask_backends_give_the_same_records(tmp_path: Path) -> None:
     for rec in dask:
         path = tmp_path / "dask" / "points" / f"{rec['key']}.json"
         assert json.loads(path.read_text(encoding="utf-8")) == rec
+
+
+def test_method_gains_give_each_method_its_gains_and_keep_the_pairs(tmp_path: Path) -> None:
+    (tmp_path / "tuned.toml").write_text((DATA / "tuned.toml").read_text(encoding="utf-8"),
+                                         encoding="utf-8")  # fmt: skip
+    spec = {"sweep": {"method_gains": {"method1": "tuned.toml"}},
+            "axes": {"method": ["aftfontsmc", "method1"], "seed": [1, 2]}}  # fmt: skip
+    points = sweep_from_dict(spec, source="s.toml", base=tmp_path).points
+    by = {(p.method, p.seed): p for p in points}
+    assert by[("aftfontsmc", 1)].gains == "default"
+    assert by[("method1", 1)].gains == str((tmp_path / "tuned.toml").resolve())
+    assert by[("aftfontsmc", 1)].pair == by[("method1", 1)].pair  # the gains go with the method
+    assert by[("aftfontsmc", 1)].pair != by[("aftfontsmc", 2)].pair
+    plain = sweep_from_dict({"axes": spec["axes"]}, source="s.toml", base=tmp_path).points
+    assert by[("aftfontsmc", 1)].key == plain[0].key  # the same run: stored results are reused
+    with pytest.raises(SpecError, match="method_gains"):
+        sweep_from_dict({**spec, "axes": {**spec["axes"], "gains": ["default", "tuned.toml"]}},
+                        source="s.toml", base=tmp_path)  # fmt: skip
+    with pytest.raises(SpecError, match="unknown method"):
+        sweep_from_dict({"sweep": {"method_gains": {"pid": "tuned.toml"}}}, source="s.toml",
+                        base=tmp_path)  # fmt: skip

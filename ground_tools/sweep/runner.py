@@ -316,7 +316,8 @@ def run_points(
     for p in points:
         rec = store.load(p.key)
         if rec is not None and not (retry_failed and rec.get("error") is not None):
-            records[p.key] = rec
+            # How points pair is the spec's reading (method_gains), not the run's: recompute it.
+            records[p.key] = {**rec, "pair": p.pair}
     todo = [p.to_dict() for p in points if p.key not in records]
     bar = Progress(len(points), len(records), stream) if stream is not None else None
     if stream is not None and records:

@@ -110,11 +110,14 @@ class Point:
     perturbation: tuple[tuple[str, float], ...] = ()
     perturbation_draw: int | None = None
     budget_s: float = field(default=600.0, compare=False)
+    # The gains belong to the method ([sweep.method_gains]): pairs then ignore them.
+    gains_by_method: bool = field(default=False, compare=False)
 
     def axes(self) -> dict[str, Any]:
         """The values that define the run (JSON-able); the budget is not one of them."""
         out = asdict(self)
         out.pop("budget_s")
+        out.pop("gains_by_method")
         # The gains count by content, not by where the file lies (a moved checkout resumes).
         out["gains"] = "default" if self.gains == "default" else Path(self.gains).name
         out["initial"] = {k: v for k, v in out["initial"].items() if v is not None}
@@ -133,6 +136,9 @@ class Point:
         """The same for every method run at the same other axes (paired comparisons)."""
         axes = self.axes()
         axes.pop("method")
+        if self.gains_by_method:  # each method on its own (tuned) gains: same pair regardless
+            axes.pop("gains")
+            axes.pop("gains_digest")
         return _digest(axes)
 
     def to_dict(self) -> dict[str, Any]:
@@ -239,8 +245,10 @@ def sweep_from_dict(data: dict[str, Any], *, source: str, base: Path) -> Sweep:
             if m not in METHODS:
                 raise SpecError(f"{source}: sweep.method_gains: unknown method {m!r}")
             resolved[m] = _gains(g, source, base)
-        points = tuple(replace(p, gains=resolved[p.method][0], gains_digest=resolved[p.method][1])
-                       if p.method in resolved else p for p in points)  # fmt: skip
+        points = tuple(replace(p, gains=resolved[p.method][0], gains_digest=resolved[p.method][1],
+                               gains_by_method=True)
+                       if p.method in resolved else replace(p, gains_by_method=True)
+                       for p in points)  # fmt: skip
     if not points:
         raise SpecError(f"{source}: the spec expands to no point")
     keys = [p.key for p in points]
