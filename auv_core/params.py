@@ -138,6 +138,19 @@ class RollMasses:
 
 
 @dataclass(frozen=True)
+class Operating:
+    """What a mission may ask of the vehicle: the depth band, speed, climb and turn limits.
+
+    The planner refuses missions outside them (controller_service/mission.py)."""
+
+    min_depth_m: float = num(NONNEG)
+    max_depth_m: float = num(POS)
+    max_speed_m_s: float = num(POS)
+    max_climb_rad: float = num(POS)
+    min_turn_radius_m: float = num(POS)
+
+
+@dataclass(frozen=True)
 class VehicleParams:
     """All numbers of one vehicle. Build with :func:`load_vehicle_params`."""
 
@@ -152,6 +165,7 @@ class VehicleParams:
     rudder: Rudder
     pitch_shifter: PitchShifter
     roll_masses: RollMasses
+    operating: Operating
     source: str = "<memory>"
 
     @cached_property
@@ -197,6 +211,7 @@ _SECTIONS: dict[str, tuple[tuple[str, ...], type]] = {
     "rudder": (("rudder",), Rudder),
     "pitch_shifter": (("pitch_shifter",), PitchShifter),
     "roll_masses": (("roll_masses",), RollMasses),
+    "operating": (("operating",), Operating),
 }
 
 
@@ -278,3 +293,8 @@ def _check_physics(p: VehicleParams, src: str) -> None:
         )
     if p.roll_masses.angle_max_rad >= math.pi / 2:
         raise ParameterError(f"{src}: roll_masses.angle_max_rad must be below pi/2")
+    op = p.operating
+    if op.min_depth_m >= op.max_depth_m:
+        raise ParameterError(f"{src}: operating.min_depth_m must be below operating.max_depth_m")
+    if op.max_climb_rad >= math.pi / 2:
+        raise ParameterError(f"{src}: operating.max_climb_rad must be below pi/2")
