@@ -7,7 +7,7 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from auv_core.link.mission import MissionItem, MissionServer, validate
+from auv_core.link.mission import MissionItem, MissionServer, Refusal, validate
 
 GCS = (255, 190)
 OTHER = (250, 1)
@@ -49,6 +49,28 @@ def test_upload_requests_each_item_and_accepts_atomically() -> None:
     assert (ack.target_system, ack.target_component) == GCS  # addressed to the requester
     assert all(peer == PEER for _, peer in replies)
     assert [it.x for it in s.mission] == [0, 100_000, 100_000]
+
+
+@pytest.mark.parametrize(
+    ("field", "result"),
+    [("param2", mavlink.MAV_MISSION_INVALID_PARAM2), ("z", mavlink.MAV_MISSION_INVALID_PARAM7),
+     ("x", mavlink.MAV_MISSION_INVALID_PARAM5_X)],
+)  # fmt: skip
+def test_a_whole_mission_the_check_refuses_keeps_the_old_one(field: str, result: int) -> None:
+    seen: list[tuple[MissionItem, ...]] = []
+
+    def check(items: tuple[MissionItem, ...]) -> Refusal | None:
+        seen.append(items)
+        return Refusal(1, field, "item 1: too much") if items[1].z > 3.5 else None
+
+    s = MissionServer(check=check)
+    assert _upload(s, [_wp(0, 0, 0, 2), _wp(1, 10, 0, 3)])[-1][0].type == 0
+    replies = _upload(s, [_wp(0, 0, 0, 2), _wp(1, 10, 0, 4)])
+    assert replies[-1][0].type == result and s.upload is None
+    assert [it.z for it in s.mission] == [2.0, 3.0]  # the accepted one stays
+    text = f"upload refused: item 1: too much (MAV_MISSION_RESULT {result}); mission unchanged"
+    assert s.events[-1] == text
+    assert len(seen) == 2 and len(seen[1]) == 2  # called once per upload, with every item
 
 
 def test_download_returns_what_was_uploaded() -> None:

@@ -9,8 +9,12 @@ the time, and returns the messages to send with the peer each goes to; :meth:`ti
 item timeouts and retries, which the vehicle side owns during an upload.
 
 Uploads are atomic: items are staged and replace the active mission only once the last one has
-arrived and every item is valid. An item that arrives out of order is dropped and the expected
-one requested again; a duplicate of the previous item is tolerated. Replies are addressed to
+arrived, every item is valid, and the whole mission passes the owner's ``check`` (what the
+vehicle can fly: speeds, depths, climbs). A check that refuses names the item and the field
+at fault (:class:`Refusal`); the upload is then answered with that field's
+MAV_MISSION_INVALID_PARAMn and the reason goes to ``events``. An item that arrives out of
+order is dropped and the expected one requested again; a duplicate of the previous item is
+tolerated. Replies are addressed to
 the requester's own system and component ids. Only mission_type MISSION is served; a request
 for fences or rally points is answered MAV_MISSION_UNSUPPORTED.
 
@@ -28,6 +32,7 @@ the wire, so it is documented rather than guessed.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,6 +62,16 @@ _PARAM_ERRORS = (
     mavlink.MAV_MISSION_INVALID_PARAM3,
     mavlink.MAV_MISSION_INVALID_PARAM4,
 )
+#: The MAV_MISSION_RESULT for a refusal of each field of an item.
+FIELD_ERRORS = {
+    "param1": mavlink.MAV_MISSION_INVALID_PARAM1,
+    "param2": mavlink.MAV_MISSION_INVALID_PARAM2,
+    "param3": mavlink.MAV_MISSION_INVALID_PARAM3,
+    "param4": mavlink.MAV_MISSION_INVALID_PARAM4,
+    "x": mavlink.MAV_MISSION_INVALID_PARAM5_X,
+    "y": mavlink.MAV_MISSION_INVALID_PARAM6_Y,
+    "z": mavlink.MAV_MISSION_INVALID_PARAM7,
+}
 
 
 @dataclass(frozen=True)
@@ -116,6 +131,18 @@ class MissionItem:
             self.y, self.z, mavlink.MAV_MISSION_TYPE_MISSION,
         )  # fmt: skip
 
+
+@dataclass(frozen=True)
+class Refusal:
+    """Why a whole mission is refused: the item, its field at fault (a key of FIELD_ERRORS),
+    and a sentence for the operator that names the item."""
+
+    seq: int
+    field: str
+    text: str
+
+
+MissionCheck = Callable[[tuple[MissionItem, ...]], Refusal | None]
 
 _INT32 = 2**31 - 1
 
@@ -191,8 +218,10 @@ class MissionServer:
         item_timeout_s: float = 1.5,
         retries: int = 5,
         mission: tuple[MissionItem, ...] = (),
+        check: MissionCheck | None = None,
     ) -> None:
         self.capacity, self.item_timeout_s, self.retries = capacity, item_timeout_s, retries
+        self.check = check
         self.mission: tuple[MissionItem, ...] = mission
         self.current = 0
         self.upload: _Upload | None = None
@@ -295,7 +324,14 @@ class MissionServer:
         up.retries, up.sent_at = 0, now
         if len(up.items) < up.count:
             return [(self._request(ids, len(up.items), float_item), peer)]
-        self.mission, self.current, self.upload = tuple(up.items), 0, None
+        self.upload = None
+        refusal = self.check(tuple(up.items)) if self.check is not None else None
+        if refusal is not None:
+            result = int(FIELD_ERRORS.get(refusal.field, mavlink.MAV_MISSION_ERROR))
+            self.events.append(f"upload refused: {refusal.text} (MAV_MISSION_RESULT {result}); "
+                               "mission unchanged")  # fmt: skip
+            return [(self._ack(ids, result), peer)]
+        self.mission, self.current = tuple(up.items), 0
         self.events.append(f"mission of {len(self.mission)} items accepted")
         return [(self._ack(ids, mavlink.MAV_MISSION_ACCEPTED), peer)]
 
