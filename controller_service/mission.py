@@ -3,7 +3,7 @@
 A mission (MAVLink mission items, auv_core/link/mission.py) becomes a time-parameterized
 reference (DESIGN.md §4):
 
-* ``NAV_WAYPOINT`` items are the points of a C2 path (auv_core/mission_path.py). In
+* ``NAV_WAYPOINT`` items are the points of the path (auv_core/mission_path.py). In
   MAV_FRAME_LOCAL_NED, x, y are north and east in metres x 1e4 and z is the depth. In the global
   frames x, y are latitude and longitude in degE7 and z the altitude, which for a submarine is
   minus the depth: relative to home (GLOBAL_RELATIVE_ALT, and its _INT twin) depth = -z; above
@@ -35,7 +35,7 @@ import numpy as np
 
 from auv_core.kinematics import FloatArray
 from auv_core.link.mission import MissionItem
-from auv_core.mission_path import MissionPathError, SplinePath
+from auv_core.mission_path import MissionPath, MissionPathError
 from auv_core.trajectories import ReferenceSample, tangent_attitude
 
 NAV_WAYPOINT, NAV_LOITER_TIME, DO_CHANGE_SPEED = 16, 19, 178
@@ -116,10 +116,10 @@ class MissionPlan:
     those of the waypoints only, with the lead's duration included.
     """
 
-    path: SplinePath
+    path: MissionPath
     seqs: tuple[int, ...]  # the item behind each path point
     n_items: int
-    lead: SplinePath | None = None
+    lead: MissionPath | None = None
 
     @property
     def lead_s(self) -> float:
@@ -199,10 +199,10 @@ def plan_mission(
         raise MissionError("a mission needs at least two waypoints to make a trajectory")
     lead = None
     try:
-        path = SplinePath(points, speeds, dwell)
+        path = MissionPath(points, speeds, dwell)
         if start is not None and math.dist(points[0], start) >= 0.01:
             here = (float(start[0]), float(start[1]), float(start[2]))
-            lead = SplinePath([here, points[0]], [speeds[0]])  # two points: a straight line
+            lead = MissionPath([here, points[0]], [speeds[0]])  # two points: a straight line
     except MissionPathError as exc:
         raise MissionError(str(exc)) from exc
     return MissionPlan(path, tuple(seqs), len(items), lead)

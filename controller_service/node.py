@@ -74,7 +74,7 @@ from auv_core.link.endpoint import Address, Endpoint, Watchdog
 from auv_core.link.mission import MissionItem, MissionServer
 from auv_core.link.param_protocol import ParamServer
 from auv_core.link.wpl import MissionFileError, read_wpl, write_wpl
-from auv_core.mission_path import SplinePath
+from auv_core.mission_path import MissionPath
 from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
 from controller_service.controller import N_OUT, OUT_SLICES
@@ -191,7 +191,7 @@ class ControllerNode:
             method=self.controller.method, gains=self.controller.gains,
             model=self.controller.model, dt=self.controller.dt,
         )  # fmt: skip
-        path = SplinePath([(0.0, 0.0, 1.0), (10.0, 0.0, 1.0)], [1.0])
+        path = MissionPath([(0.0, 0.0, 1.0), (10.0, 0.0, 1.0), (20.0, 5.0, 1.0)], [1.0, 1.0])
         twin.step_into(path.sample(1.0), np.zeros(6), np.zeros(6), np.zeros(N_OUT))
 
     def run(self) -> int:

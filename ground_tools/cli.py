@@ -114,9 +114,11 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     from auv_core.link.endpoint import open_connection
     from auv_core.link.mission_client import MissionTransferError, clear, download, upload
     from auv_core.link.mission_files import describe_mission, read_mission, write_mission
+    from auv_core.params import load_vehicle_params
 
+    r_min = load_vehicle_params().operating.min_turn_radius_m
     if args.action == "show":
-        print(describe_mission(read_mission(args.file)))
+        print(describe_mission(read_mission(args.file), min_turn_radius_m=r_min))
         return 0
     items = read_mission(args.file) if args.action == "upload" else []
     ep = open_connection(args.connect, sysid=255, compid=190)
@@ -130,7 +132,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
                 write_mission(args.output, got)
                 print(f"wrote {len(got)} items to {args.output}")
             else:
-                print(describe_mission(got))
+                print(describe_mission(got, min_turn_radius_m=r_min))
         else:
             clear(ep)
             print(f"cleared the mission on {args.connect}")

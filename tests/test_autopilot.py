@@ -168,8 +168,11 @@ def test_set_current_restarts_and_a_new_mission_holds() -> None:
     ap.step(0.0, eta)
     assert ap.set_current(2) == ACCEPTED
     ref = ap.step(1.0, np.array([18.0, 18.0, 2.0, 0.0, 0.0, 0.0]))  # near item 2: no transit
-    assert ref is not None
-    np.testing.assert_allclose(ref.eta_d[:2], [20.0, 20.0], atol=1e-6)  # restarted at item 2
+    assert ref is not None and ap.plan is not None
+    # Restarted at item 2: where the path passes it, the middle of its corner's blend.
+    at_item = ap.plan.sample(ap.plan.time_of_item(2)).eta_d
+    np.testing.assert_allclose(ref.eta_d, at_item, atol=1e-9)
+    assert 0.0 < np.linalg.norm(ref.eta_d[:2] - [20.0, 20.0]) < 1.0  # inside its radius
     assert ap.set_current(9) == DENIED
     ap.set_mission([wp(0, 0, 0, 1), wp(1, 50, 0, 1)])
     assert ap.mode == Mode.HOLD  # never follow a replaced mission half-way

@@ -19,7 +19,7 @@ from auv_core.link.mission_files import (
     write_mission,
 )
 from auv_core.link.wpl import MissionFileError as WplMissionFileError
-from auv_core.mission_path import SplinePath
+from auv_core.mission_path import MissionPath
 from auv_core.trajectories import SCENARIO1_REFERENCE, SCENARIO2_REFERENCE, Helix
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,7 +106,7 @@ def test_preset_keys_can_be_overridden(tmp_path: Path) -> None:
 def test_spline_through_scenario2_toml_lasts_1000_s() -> None:
     points, speeds, loiters = path_inputs(read_mission(MISSIONS / "scenario2.toml"))
     assert len(points) == 101 and len(speeds) == 100 and loiters == {}
-    assert SplinePath(points, speeds).duration_s == pytest.approx(1000.0, abs=0.5)
+    assert MissionPath(points, speeds).duration_s == pytest.approx(1000.0, abs=0.5)
 
 
 # --- explicit waypoint lists -----------------------------------------------------------------

@@ -96,7 +96,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link.mission import MissionItem
 from auv_core.link.wpl import MissionFileError, describe, read_wpl, write_wpl
-from auv_core.mission_path import MissionPathError, SplinePath
+from auv_core.mission_path import DEFAULT_ACCEPTANCE_M as PATH_ACCEPTANCE_M
+from auv_core.mission_path import MissionPath, MissionPathError
 from auv_core.trajectories import SCENARIO1_REFERENCE, SCENARIO2_REFERENCE, Helix
 
 __all__ = [
@@ -626,8 +627,31 @@ def path_inputs(
     return points, speeds, loiters
 
 
-def describe_mission(items: list[MissionItem]) -> str:
-    """:func:`wpl.describe`, with the length and duration of a local mission's path."""
+def _dwell_and_acceptance(items: Sequence[MissionItem]) -> tuple[list[float], list[float]]:
+    """Per point of :func:`path_inputs`: its dwell (s) and acceptance radius (m), as the
+    controller takes them (a waypoint's param2, or the default when 0 or unset)."""
+    dwell: list[float] = []
+    accept: list[float] = []
+    last: tuple[float, float, float] | None = None
+    for it in items:
+        if it.command not in _NAV or it.frame != LOCAL_NED:
+            continue
+        p = (it.x / _LOCAL_SCALE, it.y / _LOCAL_SCALE, it.z)
+        if it.command == LOITER_TIME and last is not None and math.dist(last, p) < 0.01:
+            dwell[-1] += max(it.param1, 0.0)
+            continue
+        r = it.param2 if it.command == WAYPOINT else 0.0
+        dwell.append(max(it.param1, 0.0) if it.command == LOITER_TIME else 0.0)
+        accept.append(r if math.isfinite(r) and r > 0.0 else PATH_ACCEPTANCE_M)
+        last = p
+    return dwell, accept
+
+
+def describe_mission(items: list[MissionItem], *, min_turn_radius_m: float = 0.0) -> str:
+    """:func:`wpl.describe`, with the length and duration of a local mission's path.
+
+    ``min_turn_radius_m``: the vehicle's (auv_core/data/auv2000.toml [operating]), which sets
+    the size of the corner blends and so the path's length."""
     out = [describe(items)]
     nav = [it for it in items if it.command in _NAV]
     if nav and all(it.frame == LOCAL_NED for it in nav):
@@ -636,14 +660,16 @@ def describe_mission(items: list[MissionItem]) -> str:
         out.append(f"path: {length:.1f} m of straight legs through {len(nav)} local points")
         try:
             points, speeds, loiters = path_inputs(items)
-            duration = SplinePath(points, speeds).duration_s
+            dwell, accept = _dwell_and_acceptance(items)
+            path = MissionPath(points, speeds, dwell, acceptance_m=accept,
+                               min_turn_radius_m=min_turn_radius_m)  # fmt: skip
         except (MissionFileError, MissionPathError) as exc:
             out.append(f"duration: not known ({exc})")
         else:
             wait = sum(loiters.values())
             extra = f", {wait:g} s of it loitering" if wait else ""
-            out.append(f"duration: {duration + wait:.1f} s along the spline at the leg "
-                       f"speeds{extra}")  # fmt: skip
+            out.append(f"duration: {path.duration_s:.1f} s along the path ({path.length_m:.1f} "
+                       f"m with its turns) at the leg speeds{extra}")  # fmt: skip
     elif nav:
         out.append("path: global-frame waypoints (length and duration not computed)")
     return "\n".join(out)
