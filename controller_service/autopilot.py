@@ -22,6 +22,15 @@ integrals and fractional history belong to the old reference).
 ``step(t, eta)`` is called once per state with the simulation time; it returns the reference
 sample to follow or None for the safe output, and records what happened in ``events``
 (severity, text) and ``reached`` (item seqs for MISSION_ITEM_REACHED).
+
+Item reached, as MAVLink means it: the *vehicle* reaches the item it is heading for (the
+current item) when it is within the item's acceptance radius, or once it is past the plane
+through the waypoint normal to the bisector of its legs (it missed the sphere:
+:meth:`MissionPlan.passed`); the STATUSTEXT gives its distance from the waypoint then.
+Items are reached in order, several in one state if need be. The reference runs on its own
+time law meanwhile; the mission is complete once the vehicle has reached its last item and
+the reference has finished (any dwell there included). A vehicle that lags never completes
+early: the reference waits at the last point, the vehicle comes round to it.
 """
 
 from __future__ import annotations
@@ -34,7 +43,15 @@ import numpy as np
 from auv_core.kinematics import FloatArray
 from auv_core.link.mission import MissionItem
 from auv_core.trajectories import Reference, ReferenceSample
-from controller_service.mission import Home, MissionError, MissionPlan, Orbit, plan_mission
+from controller_service.mission import (
+    NO_LIMITS,
+    Home,
+    MissionError,
+    MissionLimits,
+    MissionPlan,
+    Orbit,
+    plan_mission,
+)
 
 # MAV_RESULT values (kept here so this module stays free of the wire).
 ACCEPTED, TEMPORARILY_REJECTED, DENIED = 0, 1, 2
@@ -76,8 +93,9 @@ class Autopilot:
         autostart: bool = False,
         hold_radius_m: float = 30.0,
         hold_speed_m_s: float = 1.0,
+        limits: MissionLimits = NO_LIMITS,
     ) -> None:
-        self.home, self.scenario = home, scenario
+        self.home, self.scenario, self.limits = home, scenario, limits
         self.hold_radius_m, self.hold_speed_m_s = hold_radius_m, hold_speed_m_s
         self.armed = False
         self.mode = Mode.MANUAL
@@ -150,22 +168,41 @@ class Autopilot:
         """A new active mission (an accepted upload, a clear, or the stored one at boot)."""
         self._items = tuple(items)
         self.current, self.complete, self._next_point, self._last_item = 0, False, 0, None
-        self._plan, self._plan_error, self._run = None, "no mission", None
-        if self._items:
-            try:
-                self._plan = plan_mission(self._items, self.home)
-                self._plan_error = None
-            except MissionError as exc:
-                self._plan_error = str(exc)
-                if not quiet:
-                    self._say(f"mission cannot be followed: {exc}", WARNING)
+        self._run = None
+        self._replan(quiet=quiet)
         if self.mode == Mode.MISSION and self.scenario is None and self.following:
             self._say("mission replaced: holding; start it to follow", NOTICE)
             self._enter(Mode.HOLD)
 
+    def set_limits(self, limits: MissionLimits) -> None:
+        """New vehicle limits (e.g. GDN_UMAX changed): they apply from the next start."""
+        self.limits = limits
+        self._replan(quiet=False)
+
+    def _replan(self, *, quiet: bool) -> None:
+        self._plan, self._plan_error = None, "no mission"
+        if not self._items:
+            return
+        try:
+            self._plan = plan_mission(self._items, self.home, limits=self.limits)
+            self._plan_error = None
+        except MissionError as exc:
+            self._plan_error = str(exc)
+            if not quiet:
+                self._say(f"mission cannot be followed: {exc}", WARNING)
+            return
+        if not quiet:
+            for text in self._plan.warnings:
+                self._say(text, WARNING)
+
     @property
     def plan(self) -> MissionPlan | None:
         return self._plan
+
+    @property
+    def run(self) -> MissionPlan | None:
+        """The plan being followed: ``plan``, or one from the current item with a transit."""
+        return self._run
 
     def _mission_ready(self) -> str | None:
         """None if MISSION mode has something to follow, else why not."""
@@ -287,9 +324,13 @@ class Autopilot:
             here = (float(eta[0]), float(eta[1]), float(eta[2]))
             if float(np.linalg.norm(np.asarray(here) - plan.sample(tau0).eta_d[:3])) > TRANSIT_M:
                 try:
-                    plan = plan_mission(self._items, self.home, first=self.current, start=here)
+                    plan = plan_mission(self._items, self.home, limits=self.limits,
+                                        first=self.current, start=here)  # fmt: skip
                     tau0 = 0.0
                     self._say(f"transit to item {self.current}: {plan.lead_s:.0f} s")
+                    for text in plan.warnings:
+                        if text.startswith("the transit"):
+                            self._say(text, WARNING)
                 except MissionError as exc:
                     self._say(f"no transit ({exc}): starting on the path", WARNING)
             self._run = plan
@@ -308,14 +349,23 @@ class Autopilot:
         if end < 0:  # no waypoint up to the last item: nothing to do
             self.complete, self._last_item = True, None
             return
-        while self._next_point <= end and tau >= plan.arrive_s[self._next_point]:
+        here = np.asarray(eta[:3], dtype=np.float64)
+        while self._next_point <= end:
             k = self._next_point
+            miss = float(np.linalg.norm(here - plan.points[k]))
+            radius = plan.acceptance_m[k]
+            if miss <= radius:
+                how = f"within its {radius:g} m"
+            elif plan.passed(k, here):
+                how = f"passed it, outside its {radius:g} m"
+            else:
+                break
             seq = plan.seqs[k]
             self._next_point += 1
-            miss = float(np.linalg.norm(np.asarray(eta[:3]) - plan.points[k]))
             self.reached.append(seq)
-            self._say(f"reached item {seq}, {miss:.1f} m off")
+            self._say(f"reached item {seq}, {miss:.1f} m off ({how})")
             self.current = plan.seqs[min(k + 1, end)] if k < end else seq
-        # Done once the last waypoint's dwell is over, too.
+        # Done once the vehicle has reached the last waypoint and the reference (with any
+        # dwell there) has finished.
         if self._next_point > end and tau >= plan.depart_s[end]:
             self.complete, self._last_item = True, None

@@ -3,20 +3,34 @@
 A mission (MAVLink mission items, auv_core/link/mission.py) becomes a time-parameterized
 reference (DESIGN.md §4):
 
-* ``NAV_WAYPOINT`` items are the points of the path (auv_core/mission_path.py). In
-  MAV_FRAME_LOCAL_NED, x, y are north and east in metres x 1e4 and z is the depth. In the global
-  frames x, y are latitude and longitude in degE7 and z the altitude, which for a submarine is
-  minus the depth: relative to home (GLOBAL_RELATIVE_ALT, and its _INT twin) depth = -z; above
-  mean sea level (GLOBAL, GLOBAL_INT) depth = home altitude - z. Latitude and longitude become
-  north and east of the home origin on the local tangent plane (WGS-84 radii of curvature at
-  home): good to millimetres over the few kilometres of an AUV mission.
+* ``NAV_WAYPOINT`` items are the points of the path (auv_core/mission_path.py): straight legs,
+  each corner blended inside the waypoint's acceptance radius (param2; ``DEFAULT_ACCEPTANCE_M``
+  when 0 or unset) by a curve no tighter than the vehicle's minimum turn radius, densely
+  sampled curves kept as splines. In MAV_FRAME_LOCAL_NED, x, y are north and east in metres
+  x 1e4 and z is the depth. In the global frames x, y are latitude and longitude in degE7 and
+  z the altitude, which for a submarine is minus the depth: relative to home
+  (GLOBAL_RELATIVE_ALT, and its _INT twin) depth = -z; above mean sea level (GLOBAL,
+  GLOBAL_INT) depth = home altitude - z. Latitude and longitude become north and east of the
+  home origin on the local tangent plane (WGS-84 radii of curvature at home): good to
+  millimetres over the few kilometres of an AUV mission.
 * ``DO_CHANGE_SPEED`` (param2, m/s; -1 leaves it) sets the speed of the legs that follow it:
   a leg takes the speed in force when its end waypoint is read. Before any, ``DEFAULT_SPEED``.
 * ``NAV_LOITER_TIME`` (param1, s) makes the reference wait at its position: at the waypoint
   just before it when it is there (within 1 cm), else at a new waypoint of its own.
 
-Arrival times of the waypoints are known from the time law, so "item reached" is the moment
-the reference gets there (with the vehicle's distance from it reported alongside).
+What the vehicle can fly (:class:`MissionLimits`: the vehicle file's ``[operating]`` table and
+the guidance's surge cap GDN_UMAX) is checked by :func:`plan_mission`, which refuses
+(:class:`MissionRefused`, naming the item and the field at fault) a speed above the lower of
+GDN_UMAX and ``operating.max_speed_m_s``, a waypoint outside [``min_depth_m``,
+``max_depth_m``], and a leg or corner whose path would climb or descend steeper than
+``max_climb_rad``. The controller applies the same check to every upload, so such a mission
+is refused with a MISSION_ACK error before it ever replaces the active one. Turns that the
+acceptance radius cannot hold (the blend starts outside it) or that the legs are too short
+for (blended tighter than the minimum turn radius) are flown and reported as warnings.
+
+"Item reached" is the vehicle's, not the reference's (controller_service/autopilot.py): within
+the item's acceptance radius, or past the plane through the waypoint normal to the bisector
+of its two legs (:meth:`MissionPlan.passed`).
 
 A mission may be started from any item, and from wherever the vehicle is: ``start`` adds a
 transit leg from the vehicle's position to the first waypoint (at that leg's speed), so a
@@ -34,8 +48,9 @@ from functools import cached_property
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from auv_core.link.mission import MissionItem
-from auv_core.mission_path import MissionPath, MissionPathError
+from auv_core.link.mission import MissionItem, Refusal
+from auv_core.mission_path import DEFAULT_ACCEPTANCE_M, MissionPath, MissionPathError
+from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample, tangent_attitude
 
 NAV_WAYPOINT, NAV_LOITER_TIME, DO_CHANGE_SPEED = 16, 19, 178
@@ -48,6 +63,42 @@ _E2 = _WGS84_F * (2.0 - _WGS84_F)
 
 class MissionError(ValueError):
     """A mission that cannot be followed; the message says which item and why."""
+
+
+class MissionRefused(MissionError):
+    """A mission that asks more than the vehicle can do: refused at upload, ``refusal`` says
+    which item and which of its fields."""
+
+    def __init__(self, refusal: Refusal) -> None:
+        super().__init__(refusal.text)
+        self.refusal = refusal
+
+
+@dataclass(frozen=True)
+class MissionLimits:
+    """What a mission may ask of the vehicle (module docstring). The defaults limit nothing."""
+
+    max_speed_m_s: float = math.inf
+    speed_source: str = "no limit"  # which limit max_speed_m_s is, for the messages
+    min_depth_m: float = -math.inf
+    max_depth_m: float = math.inf
+    max_climb_rad: float = 0.5 * math.pi
+    min_turn_radius_m: float = 0.0
+
+
+def mission_limits(vehicle: VehicleParams, u_max_m_s: float) -> MissionLimits:
+    """The limits of ``vehicle`` (its [operating] table) with the guidance's surge cap."""
+    op = vehicle.operating
+    if u_max_m_s <= op.max_speed_m_s:
+        speed, source = u_max_m_s, "GDN_UMAX"
+    else:
+        speed, source = op.max_speed_m_s, "operating.max_speed_m_s"
+    return MissionLimits(max_speed_m_s=speed, speed_source=source, min_depth_m=op.min_depth_m,
+                         max_depth_m=op.max_depth_m, max_climb_rad=op.max_climb_rad,
+                         min_turn_radius_m=op.min_turn_radius_m)  # fmt: skip
+
+
+NO_LIMITS = MissionLimits()
 
 
 @dataclass(frozen=True)
@@ -109,17 +160,23 @@ def item_position(item: MissionItem, home: Home) -> tuple[float, float, float]:
 
 @dataclass(frozen=True)
 class MissionPlan:
-    """The trajectory of a mission, and when its reference reaches each waypoint item.
+    """The trajectory of a mission, and when its reference passes each waypoint item.
 
     ``lead``: an optional straight transit leg flown first (from where the vehicle was);
     mission time then runs through it and on along ``path``. ``points`` and the times are
-    those of the waypoints only, with the lead's duration included.
+    those of the waypoints only, with the lead's duration included; a waypoint's time is when
+    the reference passes its station (the waypoint, or the middle of its corner's blend).
+    ``acceptance_m``: each point's acceptance radius; ``warnings``: what the operator should
+    know about the path (turns wider than their acceptance radius, or tighter than the
+    vehicle's turn radius).
     """
 
     path: MissionPath
     seqs: tuple[int, ...]  # the item behind each path point
     n_items: int
     lead: MissionPath | None = None
+    acceptance_m: tuple[float, ...] = ()
+    warnings: tuple[str, ...] = ()
 
     @property
     def lead_s(self) -> float:
@@ -131,7 +188,7 @@ class MissionPlan:
 
     @cached_property
     def arrive_s(self) -> tuple[float, ...]:
-        """Mission time at which the reference reaches each point."""
+        """Mission time at which the reference passes each point."""
         return tuple(self.lead_s + float(t) for t in self.path.arrive_s)
 
     @cached_property
@@ -155,36 +212,74 @@ class MissionPlan:
                 return t
         return self.duration_s
 
+    def passed(self, k: int, position: FloatArray) -> bool:
+        """Whether ``position`` is past point ``k``'s plane: the plane through the waypoint
+        normal to the bisector of its two legs (of its one leg at the ends; the first point
+        after a transit bisects the transit and the first leg).
+
+        The bisector, not the outgoing leg: at a turn of more than 90 deg a vehicle still on
+        the incoming leg is already past the plane normal to the outgoing one.
+        """
+        normal = self.path.plane_normals[k]
+        if k == 0 and self.lead is not None:
+            b = self.lead.tangents[0] + self.path.tangents[0]
+            if float(np.linalg.norm(b)) > 1e-9:
+                normal = b / np.linalg.norm(b)
+        return float(np.dot(np.asarray(position, dtype=np.float64) - self.points[k], normal)) >= 0.0
+
+
+def _refuse(seq: int, field: str, text: str) -> MissionRefused:
+    return MissionRefused(Refusal(seq, field, f"item {seq}: {text}"))
+
+
+def _seq_list(seqs: Sequence[int]) -> str:
+    return ("item " if len(seqs) == 1 else "items ") + ", ".join(str(s) for s in seqs)
+
 
 def plan_mission(
     items: Sequence[MissionItem],
     home: Home,
     *,
+    limits: MissionLimits = NO_LIMITS,
     first: int = 0,
     start: Sequence[float] | None = None,
 ) -> MissionPlan:
-    """The trajectory of ``items`` from item ``first`` (module docstring); MissionError if none.
+    """The trajectory of ``items`` from item ``first`` (module docstring); MissionError if none,
+    MissionRefused if it asks more than ``limits`` allow.
 
     ``start`` (north, east, down): begin with a straight transit leg from there to the first
-    waypoint, at the first leg's speed. Straight, not part of the spline: one long chord among
-    short ones would swing the whole curve wide.
+    waypoint, at the first leg's speed. Straight, not part of the path: it is no leg of the
+    mission, and one long chord among short ones would turn a sampled curve into corners.
     """
     points: list[tuple[float, float, float]] = []
     seqs: list[int] = []
     speeds: list[float] = []
     dwell: list[float] = []
+    accept: list[float] = []
     speed = DEFAULT_SPEED
     for item in items:
         if item.command == DO_CHANGE_SPEED:
             if item.param2 > 0.0:
+                if item.param2 > limits.max_speed_m_s + 1e-9:
+                    raise _refuse(item.seq, "param2", f"speed {item.param2:.1f} m/s above the "
+                                  f"vehicle's {limits.max_speed_m_s:.1f} m/s "
+                                  f"({limits.speed_source})")  # fmt: skip
                 speed = item.param2
             continue
         if item.command not in (NAV_WAYPOINT, NAV_LOITER_TIME):
             raise MissionError(f"item {item.seq}: command {item.command} cannot be followed")
+        p = item_position(item, home)
+        if p[2] > limits.max_depth_m:
+            raise _refuse(item.seq, "z", f"depth {p[2]:.1f} m below the vehicle's "
+                          f"{limits.max_depth_m:.1f} m maximum")  # fmt: skip
+        if p[2] < limits.min_depth_m:
+            raise _refuse(item.seq, "z", f"depth {p[2]:.1f} m above the vehicle's "
+                          f"{limits.min_depth_m:.1f} m minimum")  # fmt: skip
         if item.seq < first:
             continue  # its speed items still count: they set the speed in force
-        p = item_position(item, home)
         hold = max(item.param1, 0.0) if item.command == NAV_LOITER_TIME else 0.0
+        radius = item.param2 if item.command == NAV_WAYPOINT else 0.0
+        radius = radius if math.isfinite(radius) and radius > 0.0 else DEFAULT_ACCEPTANCE_M
         if points and math.dist(points[-1], p) < 0.01:
             if item.command == NAV_LOITER_TIME:
                 dwell[-1] += hold  # loiter at the waypoint just reached
@@ -195,17 +290,71 @@ def plan_mission(
         points.append(p)
         seqs.append(item.seq)
         dwell.append(hold)
+        accept.append(radius)
     if len(points) < 2:
         raise MissionError("a mission needs at least two waypoints to make a trajectory")
     lead = None
     try:
-        path = MissionPath(points, speeds, dwell)
+        path = MissionPath(points, speeds, dwell, acceptance_m=accept,
+                           min_turn_radius_m=limits.min_turn_radius_m,
+                           max_climb_rad=limits.max_climb_rad)  # fmt: skip
         if start is not None and math.dist(points[0], start) >= 0.01:
             here = (float(start[0]), float(start[1]), float(start[2]))
             lead = MissionPath([here, points[0]], [speeds[0]])  # two points: a straight line
     except MissionPathError as exc:
+        if exc.point is not None:
+            raise MissionError(f"item {seqs[exc.point]}: {exc.reason}") from exc
         raise MissionError(str(exc)) from exc
-    return MissionPlan(path, tuple(seqs), len(items), lead)
+    warnings = _check_path(path, seqs, accept, limits)
+    if lead is not None:
+        climb = math.asin(min(abs(float(lead.tangents[0][2])), 1.0))
+        if climb > limits.max_climb_rad + 1e-9:
+            way = "descends" if lead.tangents[0][2] > 0 else "climbs"
+            warnings.append(f"the transit to item {seqs[0]} {way} at {math.degrees(climb):.0f} "
+                            f"deg, steeper than the vehicle's "
+                            f"{math.degrees(limits.max_climb_rad):.0f} deg")  # fmt: skip
+    return MissionPlan(path, tuple(seqs), len(items), lead, tuple(accept), tuple(warnings))
+
+
+def _check_path(path: MissionPath, seqs: Sequence[int], accept: Sequence[float],
+                limits: MissionLimits) -> list[str]:  # fmt: skip
+    """Refuse a path steeper than the vehicle can climb; the warnings about its turns."""
+    most = limits.max_climb_rad + 1e-9
+    limit_deg = math.degrees(limits.max_climb_rad)
+    for k, t in enumerate(path.tangents):
+        climb = math.asin(min(abs(float(t[2])), 1.0))
+        if climb > most:
+            way = "descends" if t[2] > 0 else "climbs"
+            raise _refuse(seqs[k + 1], "z", f"the leg to it {way} at {math.degrees(climb):.1f} "
+                          f"deg, steeper than the vehicle's {limit_deg:.1f} deg")  # fmt: skip
+    for c in path.corners:  # a sampled curve may be a little steeper than its chords
+        if c.kind == "curve" and c.climb_rad > most + math.radians(1.0):
+            raise _refuse(seqs[c.point], "z", f"the curve through it climbs or descends at "
+                          f"{math.degrees(c.climb_rad):.1f} deg, steeper than the vehicle's "
+                          f"{limit_deg:.1f} deg")  # fmt: skip
+    warnings = []
+    for c in path.corners:
+        if c.kind == "turn":
+            turn_deg = math.degrees(c.turn_rad)
+            warnings.append(f"item {seqs[c.point]}: no blend can turn {turn_deg:.0f} deg there "
+                            f"within the vehicle's {limit_deg:.0f} deg climb: the "
+                            f"reference stops on it and turns round in "
+                            f"{path.spin_s[c.point]:.0f} s")  # fmt: skip
+    r_min = limits.min_turn_radius_m
+    wide = [seqs[c.point] for c in path.corners
+            if c.kind == "blend" and c.tangent_m > accept[c.point] + 1e-9]  # fmt: skip
+    if wide:
+        warnings.append(
+            f"{_seq_list(wide)}: the turn starts outside the acceptance radius "
+            f"(the vehicle's {r_min:g} m turn radius); reached when passed"
+        )
+    tight = [c for c in path.corners
+             if c.kind in ("blend", "curve") and c.radius_m < r_min * (1 - 1e-6)]  # fmt: skip
+    if tight:
+        radii = ", ".join(f"{c.radius_m:.1f}" for c in tight)
+        warnings.append(f"{_seq_list([seqs[c.point] for c in tight])}: legs too short for the "
+                        f"vehicle's {r_min:g} m turn radius: turning on {radii} m")  # fmt: skip
+    return warnings
 
 
 @dataclass(frozen=True)

@@ -71,7 +71,7 @@ from auv_core.link.commands import (
     parse_command,
 )
 from auv_core.link.endpoint import Address, Endpoint, Watchdog
-from auv_core.link.mission import MissionItem, MissionServer
+from auv_core.link.mission import MissionItem, MissionServer, Refusal
 from auv_core.link.param_protocol import ParamServer
 from auv_core.link.wpl import MissionFileError, read_wpl, write_wpl
 from auv_core.mission_path import MissionPath
@@ -79,7 +79,15 @@ from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
 from controller_service.controller import N_OUT, OUT_SLICES
 from controller_service.fast import make_controller
-from controller_service.mission import DEFAULT_HOME, Home
+from controller_service.mission import (
+    DEFAULT_HOME,
+    Home,
+    MissionError,
+    MissionLimits,
+    MissionRefused,
+    mission_limits,
+    plan_mission,
+)
 from controller_service.parameters import ParamError, ParamTable, needs_rebuild, write_gains_overlay
 from controller_service.telemetry import BlockClock, actuator_limits, make_tap
 
@@ -144,9 +152,9 @@ class ControllerNode:
         self.invalid_states = 0
         self._text_id = 0
         stored = self._load_mission()
-        self.missions = MissionServer(mission=stored)
+        self.missions = MissionServer(mission=stored, check=self._check_upload)
         self.autopilot = Autopilot(home=cfg.home, mission=stored, scenario=cfg.scenario,
-                                   autostart=cfg.autostart)  # fmt: skip
+                                   autostart=cfg.autostart, limits=self.limits)  # fmt: skip
         self.tap = make_tap(cfg.rerun, runs=[controller.method], recording_id=cfg.recording_id,
                             limits=actuator_limits(controller.model), log=log,
                             hz=cfg.rerun_hz)  # fmt: skip
@@ -165,6 +173,23 @@ class ControllerNode:
     @property
     def armed(self) -> bool:
         return self.autopilot.armed
+
+    @property
+    def limits(self) -> MissionLimits:
+        """What a mission may ask: the vehicle file's [operating] table and GDN_UMAX now."""
+        return mission_limits(self.controller.model, self.controller.gains.guidance.u_max_m_s)
+
+    def _check_upload(self, items: tuple[MissionItem, ...]) -> Refusal | None:
+        """Refuse an upload that asks more than the vehicle can fly (the autopilot would not
+        follow it either); a mission that cannot make a path at all is accepted and said so,
+        as before (it may be the first half of what the operator is building)."""
+        try:
+            plan_mission(items, self.cfg.home, limits=self.limits)
+        except MissionRefused as exc:
+            return exc.refusal
+        except MissionError:
+            return None
+        return None
 
     def say(self, text: str, severity: int = 6) -> None:
         print(f"auv-controller: {text}", file=self.log, flush=True)
@@ -342,6 +367,8 @@ class ControllerNode:
             c.set_gains(new)
         self.params.gains = new
         self.say(f"{param_id} = {self.params.value(param_id):g}")
+        if new.guidance.u_max_m_s != old.guidance.u_max_m_s:
+            self.autopilot.set_limits(self.limits)  # the fastest a mission may ask
         if self.cfg.save_gains is not None:
             write_gains_overlay(self.cfg.save_gains, new)
         return None
@@ -395,7 +422,7 @@ class ControllerNode:
             event = self.missions.events.pop(0)
             if event.startswith(("mission of", "mission cleared")):
                 changed = True
-            self.say(event)
+            self.say(event, 4 if event.startswith("upload refused") else 6)
         if changed:
             self.autopilot.set_mission(self.missions.mission)
             if self.cfg.mission_store is not None:

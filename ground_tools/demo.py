@@ -29,8 +29,10 @@ import numpy as np
 from auv_core.link.commands import ARM_DISARM, MISSION_START
 from auv_core.link.mission_client import upload
 from auv_core.link.mission_files import read_mission
+from auv_core.params import load_vehicle_params
 from auv_core.trajectories import scenario_initial_eta
-from controller_service.mission import DEFAULT_HOME, plan_mission
+from controller_service.config import load_gains
+from controller_service.mission import DEFAULT_HOME, mission_limits, plan_mission
 from ground_tools.metrics import run_metrics
 from ground_tools.recordings import write_truth
 from ground_tools.run import (
@@ -64,7 +66,8 @@ class DemoSpec:
 def run_demo(spec: DemoSpec) -> dict[str, Any]:
     """Run the demo; print as it goes; return the metrics document (also written as JSON)."""
     items = read_mission(spec.mission)
-    duration = plan_mission(items, DEFAULT_HOME).duration_s
+    limits = mission_limits(load_vehicle_params(), load_gains().guidance.u_max_m_s)
+    duration = plan_mission(items, DEFAULT_HOME, limits=limits).duration_s
     out = spec.out_dir
     out.mkdir(parents=True, exist_ok=True)
     files = {n: out / n for n in ("truth.npz", "flight.npz", "sim_stats.json", "mission.waypoints",

@@ -27,7 +27,9 @@ from controller_service.mission import (
     DEFAULT_SPEED,
     Home,
     MissionError,
+    MissionRefused,
     Orbit,
+    mission_limits,
     plan_mission,
 )
 from controller_service.nominal import load_nominal_model
@@ -39,12 +41,13 @@ from vehicle_sim.disturbances import make_disturbance
 HOME = Home(45.0, 5.0, 0.0)
 
 
-def wp(seq: int, north: float, east: float, down: float, frame: int = 1) -> MissionItem:
+def wp(seq: int, north: float, east: float, down: float, frame: int = 1,
+       radius: float = 1.0) -> MissionItem:  # fmt: skip
     if frame == 1:
         x, y = round(north * 1e4), round(east * 1e4)
     else:
         x, y = round(north * 1e7), round(east * 1e7)  # here north, east are lat, lon
-    return MissionItem(seq, frame, 16, int(seq == 0), 1, 0.0, 1.0, 0.0, math.nan, x, y, down)
+    return MissionItem(seq, frame, 16, int(seq == 0), 1, 0.0, radius, 0.0, math.nan, x, y, down)
 
 
 def speed(seq: int, v: float) -> MissionItem:
@@ -147,17 +150,22 @@ def test_modes_arming_and_a_mission_to_its_end() -> None:
     ref = ap.step(10.0, eta)  # the mission clock starts at this state
     assert ref is not None and ap.fresh and ap.mission_state == ACTIVE
     np.testing.assert_allclose(ref.eta_d[:3], [0.0, 0.0, 2.0], atol=1e-9)
-    assert ap.reached == [0]
-    arrivals = ap.plan.arrive_s if ap.plan is not None else ()
-    there = np.array([1.0, 2.0, 3.0, 0.0, 0.0, 0.5])  # where the vehicle is meanwhile
-    for t in np.arange(10.0, 10.0 + arrivals[-1] + 1.0, 0.5):
-        ap.step(float(t), there)
+    assert ap.reached == [0]  # on the first waypoint's plane (2 m off, its radius is 1 m)
+    plan = ap.plan
+    assert plan is not None
+    # The vehicle follows the reference half a metre below it: each waypoint is reached as
+    # it comes within the 1 m acceptance radius.
+    below = np.array([0.0, 0.0, 0.5, 0.0, 0.0, 0.0])
+    for t in np.arange(10.0, 10.0 + plan.duration_s + 1.0, 0.5):
+        ap.step(float(t), plan.sample(float(t) - 10.0).eta_d + below)
     assert ap.reached == [0, 1, 2, 3]
     texts = [text for _, text in ap.events]
+    assert all("within its 1 m" in x for x in texts if x.startswith("reached item") and
+               not x.startswith("reached item 0"))  # fmt: skip
     assert "mission complete: holding" in texts
     assert ap.mode == Mode.HOLD and ap.mission_state == COMPLETE
     hold = ap.step(100.0, eta)
-    assert hold is not None and hold.eta_d[2] == pytest.approx(3.0)  # orbit where it ended
+    assert hold is not None and hold.eta_d[2] == pytest.approx(2.5)  # orbit where it ended
 
 
 def test_set_current_restarts_and_a_new_mission_holds() -> None:
@@ -232,7 +240,16 @@ def test_a_far_start_gets_a_transit_leg_and_a_near_one_none() -> None:
     assert ap.reached == []
     for t in np.arange(0.0, 240.0, 0.5):
         ap.step(float(t), far)
-    assert ap.reached[:2] == [0, 1]  # 200 m straight at 1 m/s, then the first leg of 20 m
+    assert ap.reached == []  # a vehicle that does not move reaches nothing
+    follow = Autopilot(home=HOME, mission=_square())
+    follow.arm()
+    follow.set_mode(Mode.MISSION)
+    follow.step(0.0, far)
+    run = follow.run
+    assert run is not None and run.lead_s == pytest.approx(200.0)
+    for t in np.arange(0.0, 240.0, 0.5):
+        follow.step(float(t), run.sample(float(t)).eta_d)  # a vehicle on the reference
+    assert follow.reached[:2] == [0, 1]  # 200 m straight at 1 m/s, then the first leg of 20 m
     near = Autopilot(home=HOME, mission=_square())
     near.arm()
     near.set_mode(Mode.MISSION)
@@ -263,9 +280,10 @@ def test_a_start_with_no_waypoint_up_to_its_last_item_is_refused() -> None:
 
 @pytest.mark.xfail(
     strict=True,
-    reason="after a 3 m descent over 20 m the depth overshoots and swings (1.21 m at worst on "
-    "the level leg, 0.36 m on average): the guidance and law, tuned for the paper's gentle "
-    "helix, do not settle a step in depth; measured in-process from rest, deterministic",
+    reason="after a 3 m descent over 20 m the depth overshoots and swings (1.23 m at worst on "
+    "the level leg, 0.33 m on average; the reference is exactly level there): the guidance and "
+    "law, tuned for the paper's gentle helix, do not settle a step in depth; measured "
+    "in-process from rest, deterministic",
 )
 def test_after_a_descent_the_depth_settles_on_the_level_leg() -> None:
     items = [speed(0, 1.0), wp(1, 0, 0, 2), wp(2, 20, 0, 5), wp(3, 40, 0, 5)]
@@ -273,3 +291,154 @@ def test_after_a_descent_the_depth_settles_on_the_level_leg() -> None:
     rec = _track(plan, plan.duration_s, (0.0, 0.0, 2.0, 0.0, 0.0, 0.0))
     level = (rec.t > plan.arrive_s[1]) & (rec.t < plan.arrive_s[2])
     assert np.max(np.abs(rec.eta[level, 2] - rec.eta_d[level, 2])) < 0.5
+
+
+# -- what the vehicle can fly -----------------------------------------------------------------
+LIMITS = mission_limits(load_vehicle_params(None), 1.5)  # the shipped vehicle, GDN_UMAX 1.5
+
+
+def _refusal(items: list[MissionItem]) -> tuple[int, str, str]:
+    with pytest.raises(MissionRefused) as info:
+        plan_mission(items, HOME, limits=LIMITS)
+    r = info.value.refusal
+    return r.seq, r.field, r.text
+
+
+def test_the_limits_come_from_the_vehicle_file_and_gdn_umax() -> None:
+    assert LIMITS.max_speed_m_s == 1.5 and LIMITS.speed_source == "GDN_UMAX"
+    assert (LIMITS.min_depth_m, LIMITS.max_depth_m) == (0.0, 100.0)
+    assert LIMITS.max_climb_rad == pytest.approx(math.radians(20.0), abs=1e-6)
+    assert LIMITS.min_turn_radius_m == 10.0
+    fast = mission_limits(load_vehicle_params(None), 2.5)  # GDN_UMAX above the vehicle's 2 m/s
+    assert fast.max_speed_m_s == 2.0 and fast.speed_source == "operating.max_speed_m_s"
+
+
+def test_a_speed_above_the_vehicle_is_refused_naming_the_item() -> None:
+    items = [wp(0, 0, 0, 5), speed(1, 2.0), wp(2, 100, 0, 5)]
+    assert _refusal(items) == (1, "param2", "item 1: speed 2.0 m/s above the vehicle's 1.5 m/s "
+                               "(GDN_UMAX)")  # fmt: skip
+    plan_mission([wp(0, 0, 0, 5), speed(1, 1.5), wp(2, 100, 0, 5)], HOME, limits=LIMITS)
+
+
+@pytest.mark.parametrize(
+    ("depth", "text"),
+    [(120.0, "item 1: depth 120.0 m below the vehicle's 100.0 m maximum"),
+     (-1.0, "item 1: depth -1.0 m above the vehicle's 0.0 m minimum")],
+)  # fmt: skip
+def test_a_waypoint_outside_the_depth_band_is_refused(depth: float, text: str) -> None:
+    assert _refusal([wp(0, 0, 0, 5), wp(1, 2000, 0, depth)]) == (1, "z", text)
+
+
+def test_a_leg_or_a_turn_steeper_than_the_vehicle_is_refused() -> None:
+    steep = [wp(0, 0, 0, 2), wp(1, 10, 0, 12)]
+    assert _refusal(steep) == (1, "z", "item 1: the leg to it descends at 45.0 deg, steeper "
+                               "than the vehicle's 20.0 deg")  # fmt: skip
+    plan_mission([wp(0, 0, 0, 2), wp(1, 100, 0, 38)], HOME, limits=LIMITS)  # 19.8 deg: flyable
+
+
+def test_a_turn_no_blend_can_fly_is_a_turn_on_the_spot() -> None:
+    # Two legs at 18 deg turning 90 deg: a blend cuts the corner, so it would descend at 27 deg.
+    g = 100.0 * math.tan(math.radians(18.0))
+    turn = [wp(0, 0, 0, 2), wp(1, 100, 0, 2 + g, radius=20.0), wp(2, 100, 100, 2 + 2 * g)]
+    plan = plan_mission(turn, HOME, limits=LIMITS)
+    assert [c.kind for c in plan.path.corners] == ["turn"]
+    # The legs turn by acos(sin(18 deg)^2) = 84.5 deg, at the vehicle's turn rate (1 m/s on its
+    # 20 m acceptance radius, larger than the 10 m minimum turn radius): 29.5 s.
+    angle = math.acos(math.sin(math.radians(18.0)) ** 2)
+    assert plan.depart_s[1] - plan.arrive_s[1] == pytest.approx(angle * 20.0)
+    assert plan.warnings[0] == (
+        "item 1: no blend can turn 85 deg there within the vehicle's "
+        "20 deg climb: the reference stops on it and turns round in 30 s"
+    )
+    # Out and back (GOOD in tests/test_mission_rejections.py): 176 deg, a loop in the vertical
+    # plane of the two legs if blended; a turn on the spot instead, heading through starboard.
+    back = plan_mission([wp(0, 0, 0, 2), wp(1, 30, 0, 2), wp(2, 0, 0, 4)], HOME, limits=LIMITS)
+    assert [c.kind for c in back.path.corners] == ["turn"]
+    mid = back.sample(0.5 * (back.arrive_s[1] + back.depart_s[1]))
+    np.testing.assert_allclose(mid.eta_d[:3], [30.0, 0.0, 2.0], atol=1e-12)
+    assert mid.eta_d[5] == pytest.approx(math.pi / 2, abs=0.05)  # half way round: east
+    assert abs(mid.eta_d[4]) < math.radians(4.0)  # and never pitched steeply
+
+
+def test_turns_the_acceptance_radius_cannot_hold_are_flown_and_said() -> None:
+    survey = [(0, 0, 2), (60, 0, 12), (160, 0, 12), (180, 20, 12), (160, 40, 12), (60, 40, 12),
+              (0, 40, 2)]  # fmt: skip
+    plan = plan_mission([wp(k, *p, radius=2.0) for k, p in enumerate(survey)], HOME,
+                        limits=LIMITS)  # fmt: skip
+    assert plan.warnings == ("items 2, 3, 4: the turn starts outside the acceptance radius (the "
+                             "vehicle's 10 m turn radius); reached when passed",)  # fmt: skip
+    square = plan_mission(_square(), HOME, limits=LIMITS)  # 20 m legs: too short for 10 m
+    assert square.warnings[1] == ("items 1, 2: legs too short for the vehicle's 10 m turn "
+                                  "radius: turning on 7.9, 7.9 m")  # fmt: skip
+
+
+def test_a_stored_mission_beyond_the_limits_cannot_be_armed() -> None:
+    ap = Autopilot(home=HOME, mission=[wp(0, 0, 0, 5), speed(1, 2.0), wp(2, 100, 0, 5)],
+                   limits=LIMITS)  # fmt: skip
+    assert ap.arm() == DENIED
+    assert "item 1: speed 2.0 m/s above" in ap.events[-1][1]
+    ap.set_limits(mission_limits(load_vehicle_params(None), 2.0))  # GDN_UMAX raised
+    assert ap.arm() == ACCEPTED
+
+
+# -- item reached: the vehicle's, as MAVLink means it ----------------------------------------
+def _started(items: list[MissionItem]) -> Autopilot:
+    ap = Autopilot(home=HOME, mission=items)
+    ap.arm()
+    assert ap.start_mission(0, 0) == ACCEPTED
+    return ap
+
+
+def test_a_vehicle_passing_wide_of_a_waypoint_reaches_it_at_its_plane() -> None:
+    """Before: 'reached' came when the reference passed, whatever the vehicle's distance."""
+    items = [wp(0, 0, 0, 5, radius=2.0), wp(1, 40, 0, 5, radius=2.0), wp(2, 80, 0, 5)]
+    ap = _started(items)
+    plan = ap.plan
+    assert plan is not None
+    wide = np.array([0.0, 4.2, 0.0, 0.0, 0.0, 0.0])  # 4.2 m to starboard of the track
+    ap.step(0.0, plan.sample(0.0).eta_d + wide)
+    assert ap.reached == [0] and ap.current == 1  # item 0: past its plane at the start
+    for t in np.arange(0.0, 39.9, 0.1):  # the reference is past item 1 at t = 40 s: the
+        ap.step(float(t), plan.sample(float(t) - 1.0).eta_d + wide)  # vehicle, 1 s behind
+    assert ap.reached == [0]  # not yet: 4.2 m off, and not past its plane
+    ap.step(41.05, plan.sample(40.05).eta_d + wide)
+    assert ap.reached == [0, 1] and ap.current == 2
+    assert ap.events[-1] == (6, "reached item 1, 4.2 m off (passed it, outside its 2 m)")
+    near = _started(items)
+    assert near.plan is not None
+    near.step(0.0, near.plan.sample(0.0).eta_d)
+    for t in np.arange(0.0, 38.45, 0.1):
+        near.step(float(t), near.plan.sample(float(t)).eta_d)
+    assert near.reached == [0, 1]  # on the track: as it enters the sphere, 2 m before it
+    text = next(x for _, x in near.events if x.startswith("reached item 1"))
+    assert text in ("reached item 1, 2.0 m off (within its 2 m)",
+                    "reached item 1, 1.9 m off (within its 2 m)")  # fmt: skip
+
+
+def test_a_sharp_turn_is_not_reached_from_the_incoming_leg() -> None:
+    # 143 deg at item 1: a vehicle still on the first leg is past the plane normal to the
+    # outgoing leg long before the waypoint; it is not past the bisector's.
+    items = [wp(0, 0, 0, 5, radius=2.0), wp(1, 100, 0, 5, radius=2.0), wp(2, 60, 30, 5)]
+    ap = _started(items)
+    ap.step(0.0, np.array([0.0, 0.0, 5.0, 0.0, 0.0, 0.0]))
+    for x in np.arange(0.0, 97.5, 0.5):
+        ap.step(x, np.array([x, 0.0, 5.0, 0.0, 0.0, 0.0]))
+    assert ap.reached == [0]
+    ap.step(98.5, np.array([98.5, 0.0, 5.0, 0.0, 0.0, 0.0]))
+    assert ap.reached == [0, 1]
+
+
+def test_items_are_reached_in_order_and_the_mission_waits_for_the_vehicle() -> None:
+    items = [wp(0, 0, 0, 5), wp(1, 20, 0, 5), wp(2, 40, 0, 5), wp(3, 60, 0, 5)]
+    ap = _started(items)
+    ap.step(0.0, np.array([0.0, 0.0, 5.0, 0.0, 0.0, 0.0]))
+    ap.step(1.0, np.array([45.0, 3.0, 5.0, 0.0, 0.0, 0.0]))  # past items 1 and 2 at once
+    assert ap.reached == [0, 1, 2]
+    texts = [x for _, x in ap.events if x.startswith("reached")]
+    assert texts[1:] == ["reached item 1, 25.2 m off (passed it, outside its 1 m)",
+                         "reached item 2, 5.8 m off (passed it, outside its 1 m)"]  # fmt: skip
+    for t in np.arange(2.0, 120.0, 1.0):  # the reference ends at 60 s; the vehicle lags
+        ap.step(float(t), np.array([50.0, 3.0, 5.0, 0.0, 0.0, 0.0]))
+    assert not ap.complete and ap.mode == Mode.MISSION and ap.current == 3
+    ap.step(121.0, np.array([60.5, 3.0, 5.0, 0.0, 0.0, 0.0]))  # comes round past the last
+    assert ap.reached == [0, 1, 2, 3] and ap.mode == Mode.HOLD and ap.mission_state == COMPLETE

@@ -143,7 +143,7 @@ def test_global_waypoints(tmp_path: Path) -> None:
 def test_describe_adds_length_and_duration() -> None:
     text = describe_mission(read_mission(MISSIONS / "square_local.toml"))
     assert text.startswith("10 items")
-    assert "path: 164.0 m of straight legs" in text  # 4 + 4 x 40
+    assert "path: 160.4 m of straight legs" in text  # sqrt(20^2 + 4^2) + 20 + 3 x 40
     assert "30 s of it loitering" in text
     text = describe_mission(read_mission(MISSIONS / "scenario2.toml"))
     assert "duration: 1000.0 s" in text

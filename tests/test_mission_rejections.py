@@ -1,4 +1,10 @@
-"""Every refusal of the mission protocol over a real socket, the active mission unharmed."""
+"""Every refusal of the mission protocol over a real socket, the active mission unharmed.
+
+Two kinds: an item the wire cannot carry (validate(), item by item), and a whole mission that
+asks more than the vehicle can fly (the controller's check once the last item is in: speeds
+above GDN_UMAX, depths outside the vehicle's band, legs steeper than it can climb), each
+answered with the MAV_MISSION_RESULT of the field at fault and a STATUSTEXT naming the item.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +19,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (MAVLink 2 before pymavlink loads)
+from auv_core.link import param_client
+from auv_core.link.codec import TextAssembler
 from auv_core.link.endpoint import Endpoint, parse_address
 from auv_core.link.mission import MissionItem
 from auv_core.link.mission_client import download, upload
@@ -119,4 +127,76 @@ def test_an_upload_that_stops_mid_way_times_out_and_the_mission_stays(ground: st
         got = download(ep)
         assert [it.x for it in got] == [it.x for it in GOOD]
     finally:
+        ep.close()
+
+
+def _upload_refused(ep: Endpoint, items: list[MissionItem]) -> tuple[int, list[str]]:
+    """Upload by hand; the MISSION_ACK type and the whole STATUSTEXTs that came with it (until
+    one says the upload was refused, or 5 s after the ACK)."""
+    ep.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
+    joiner, texts, result = TextAssembler(), [], None
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        for msg, _ in ep.poll(0.1):
+            kind = msg.get_type()
+            if kind == "MISSION_REQUEST_INT" and result is None:
+                ep.send(items[msg.seq].to_message((1, 1)))
+            elif kind == "MISSION_ACK" and result is None:
+                result, deadline = int(msg.type), time.monotonic() + 5
+            elif kind == "STATUSTEXT" and (text := joiner.add(msg)) is not None:
+                texts.append(text)
+        if result is not None and any("upload refused" in t for t in texts):
+            break
+    assert result is not None, "no MISSION_ACK"
+    return result, texts
+
+
+SPEED = MissionItem(1, 2, 178, 0, 1, 1.0, 2.0, -1.0, 0.0, 0, 0, 0.0)  # DO_CHANGE_SPEED 2 m/s
+
+
+def _with(i: int, item: MissionItem) -> list[MissionItem]:
+    """GOOD with ``item`` put in at ``i`` (the items after it renumbered)."""
+    items = [*GOOD[:i], item, *GOOD[i:]]
+    return [MissionItem(**{**it.__dict__, "seq": k}) for k, it in enumerate(items)]  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("items", "result", "text"),
+    [
+        (_with(1, SPEED), mavlink.MAV_MISSION_INVALID_PARAM2,
+         "item 1: speed 2.0 m/s above the vehicle's 1.5 m/s (GDN_UMAX)"),
+        (_replace(1, z=150.0), mavlink.MAV_MISSION_INVALID_PARAM7,
+         "item 1: depth 150.0 m below the vehicle's 100.0 m maximum"),
+        (_replace(0, z=-1.0), mavlink.MAV_MISSION_INVALID_PARAM7,
+         "item 0: depth -1.0 m above the vehicle's 0.0 m minimum"),
+        (_replace(2, z=-40.0), mavlink.MAV_MISSION_INVALID_PARAM7,  # 38 m down over 30 m
+         "item 2: the leg to it descends at 51.7 deg, steeper than the vehicle's 20.0 deg"),
+    ],
+)  # fmt: skip
+def test_a_mission_beyond_the_vehicle_is_refused_naming_the_item(  # type: ignore[no-untyped-def]
+    ground, items, result, text
+) -> None:
+    ep = _client(ground)
+    try:
+        upload(ep, GOOD)
+        got, texts = _upload_refused(ep, items)
+        assert got == result
+        assert any(text in t for t in texts), texts
+        assert [it.z for it in download(ep)] == [it.z for it in GOOD]  # the old mission stays
+    finally:
+        ep.close()
+
+
+def test_the_speed_limit_is_gdn_umax_as_it_is_now(ground: str) -> None:
+    ep = _client(ground)
+    slow = _with(1, MissionItem(1, 2, 178, 0, 1, 1.0, 1.2, -1.0, 0.0, 0, 0, 0.0))
+    try:
+        assert _upload_raw(ep, slow) == mavlink.MAV_MISSION_ACCEPTED  # 1.2 <= 1.5
+        assert param_client.set(ep, "GDN_UMAX", 1.0) == pytest.approx(1.0)
+        got, texts = _upload_refused(ep, slow)
+        assert got == mavlink.MAV_MISSION_INVALID_PARAM2
+        assert any("item 1: speed 1.2 m/s above the vehicle's 1.0 m/s (GDN_UMAX)" in t
+                   for t in texts), texts  # fmt: skip
+    finally:
+        param_client.set(ep, "GDN_UMAX", 1.5)
         ep.close()
