@@ -389,6 +389,8 @@ class MissionPath:
             raise MissionPathError("every acceptance radius must be finite and non-negative")
         if not (math.isfinite(min_turn_radius_m) and min_turn_radius_m >= 0.0):
             raise MissionPathError("the minimum turn radius must be finite and non-negative")
+        if not 0.0 < max_climb_rad <= 0.5 * math.pi:
+            raise MissionPathError("the steepest climb must be in (0, pi/2] rad")
         diff = np.diff(p, axis=0)
         chord = np.linalg.norm(diff, axis=1)
         if np.any(chord < 1e-6):
@@ -435,10 +437,6 @@ class MissionPath:
         for i in range(1, n):
             if not blended[i]:
                 continue
-            if 1.0 + math.cos(turns[i]) < _REVERSAL:
-                raise MissionPathError(
-                    f"the path turns back on itself ({math.degrees(turns[i]):.1f} deg); add a "
-                    "waypoint to one side", i)  # fmt: skip
             needed[i] = self.min_turn_radius_m * blend_tangent_per_radius(float(turns[i]))
             room = min(chord[i - 1] * (0.5 if blended[i - 1] else 1.0),
                        chord[i] * (0.5 if blended[i + 1] else 1.0))  # fmt: skip
