@@ -19,7 +19,7 @@ from auv_core.link.mission_files import (
     write_mission,
 )
 from auv_core.link.wpl import MissionFileError as WplMissionFileError
-from auv_core.mission_path import SplinePath
+from auv_core.mission_path import MissionPath
 from auv_core.trajectories import SCENARIO1_REFERENCE, SCENARIO2_REFERENCE, Helix
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,7 +106,7 @@ def test_preset_keys_can_be_overridden(tmp_path: Path) -> None:
 def test_spline_through_scenario2_toml_lasts_1000_s() -> None:
     points, speeds, loiters = path_inputs(read_mission(MISSIONS / "scenario2.toml"))
     assert len(points) == 101 and len(speeds) == 100 and loiters == {}
-    assert SplinePath(points, speeds).duration_s == pytest.approx(1000.0, abs=0.5)
+    assert MissionPath(points, speeds).duration_s == pytest.approx(1000.0, abs=0.5)
 
 
 # --- explicit waypoint lists -----------------------------------------------------------------
@@ -143,7 +143,7 @@ def test_global_waypoints(tmp_path: Path) -> None:
 def test_describe_adds_length_and_duration() -> None:
     text = describe_mission(read_mission(MISSIONS / "square_local.toml"))
     assert text.startswith("10 items")
-    assert "path: 164.0 m of straight legs" in text  # 4 + 4 x 40
+    assert "path: 160.4 m of straight legs" in text  # sqrt(20^2 + 4^2) + 20 + 3 x 40
     assert "30 s of it loitering" in text
     text = describe_mission(read_mission(MISSIONS / "scenario2.toml"))
     assert "duration: 1000.0 s" in text
