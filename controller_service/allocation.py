@@ -14,6 +14,11 @@ contains. Order: pitch and roll first (they need no speed), then the rudder (its
 of the moving masses' yaw coupling), then thrust (net of the rudder's drag). The rudder's
 authority goes with u^2; it is computed with u >= speed_floor so that at rest the demand stays
 finite and simply saturates. Every channel is clipped to its limit; ``saturated`` says which.
+
+:class:`ServoModel` follows the three servos (rudder, pitch shifter, roll masses) as the plant
+drives them, a first-order position loop whose speed is limited (docs/model.md), from the
+commands alone: it tells the anti-windup when a servo runs at its rate limit, where the
+commanded position has not been reached although the command did not clip.
 """
 
 from __future__ import annotations
@@ -117,3 +122,55 @@ def forces_from_actuators(
             + w * (dx_g_m * math.cos(theta) * math.sin(phi) + dy_g_m * math.sin(theta)),
         ]
     )
+
+
+#: The servo channels of :class:`ServoModel`, in order, by their index in the command (4,).
+SERVO_CHANNELS = (1, 2, 3)
+
+
+def servo_constants(p: VehicleParams, dt: float) -> FloatArray:
+    """Per servo channel (rudder, shifter, roll masses) the constants of :class:`ServoModel`.
+
+    Rows: the set-point per unit command (rad, m, and the sine of the roll masses' largest
+    angle), the step gain 1 - exp(-bandwidth dt) of the position loop, the largest move in one
+    period rate_max dt. Shape (3, 3).
+    """
+    rd, ps, rm = p.rudder, p.pitch_shifter, p.roll_masses
+    return np.array(
+        [
+            [rd.angle_max_rad, ps.stroke_m, math.sin(rm.angle_max_rad)],
+            [1.0 - math.exp(-b * dt) for b in (rd.bandwidth_rad_s, ps.bandwidth_rad_s,
+                                                rm.bandwidth_rad_s)],
+            [rd.rate_max_rad_s * dt, ps.rate_max_m_s * dt, rm.rate_max_rad_s * dt],
+        ]
+    )  # fmt: skip
+
+
+class ServoModel:
+    """The controller's estimate of the servo positions, to tell when one is rate-limited.
+
+    The plant moves each servo at bandwidth * (set-point - position), at most rate_max
+    (docs/model.md); here, over one period, position += clip((set-point - position)
+    (1 - exp(-bandwidth dt)), -rate_max dt, rate_max dt), and the servo counts as rate-limited
+    in the period when the clip acts. Set-points from the normalized command as the plant maps
+    them: rudder c delta_max, shifter c stroke, roll masses asin(c sin(angle_max)).
+    """
+
+    def __init__(self, p: VehicleParams, dt: float) -> None:
+        self.constants = servo_constants(p, dt)
+        self.reset()
+
+    def reset(self) -> None:
+        self.position = np.zeros(3)  # rudder rad, shifter m, roll masses rad: centred at rest
+
+    def step(self, command: FloatArray) -> tuple[bool, bool, bool]:
+        """Advance by one period under ``command`` (4,); which servos are rate-limited in it."""
+        scale, gain, reach = self.constants
+        limited = []
+        for k, channel in enumerate(SERVO_CHANNELS):
+            c = float(command[channel])
+            target = math.asin(c * scale[k]) if k == 2 else c * scale[k]
+            move = (target - self.position[k]) * gain[k]
+            limited.append(abs(move) > reach[k])
+            self.position[k] += min(max(move, -reach[k]), reach[k])
+        return limited[0], limited[1], limited[2]

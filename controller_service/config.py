@@ -92,6 +92,13 @@ class Guidance:
     integral_limit: V6 = vec(6, POS)
     nu_c_dot_filter_s: float = num(POS)
     anti_windup: bool = flag()
+    # The actuators' authority (docs/paper_notes.md, section 8); a fraction of 0 turns its
+    # shaping off (the loop of section 3).
+    pitch_hold_fraction: float = num(NONNEG)  # of the shifter's moment, for a steady theta_c
+    pitch_accel_fraction: float = num(NONNEG)  # of the shifter's moment, to stop the pitch
+    pitch_rate_fraction: float = num(NONNEG)  # of the shifter's speed, for theta_c_dot and q_c
+    yaw_accel_fraction: float = num(NONNEG)  # of the rudder's moment at the current speed
+    anti_windup_rate: bool = flag()  # freeze also while a servo is rate-limited
 
 
 @dataclass(frozen=True)
@@ -224,4 +231,13 @@ def gains_from_dict(data: dict[str, Any], *, source: str = "<memory>") -> Gains:
         raise GainsError(f"{source}: fontsm.alpha = {f.alpha} must be in (0, 1)")
     if gains.guidance.u_min_m_s > gains.guidance.u_max_m_s:
         raise GainsError(f"{source}: guidance.u_min_m_s must not exceed guidance.u_max_m_s")
+    g = gains.guidance
+    for key in ("pitch_hold_fraction", "pitch_accel_fraction", "pitch_rate_fraction",
+                "yaw_accel_fraction"):  # fmt: skip
+        if getattr(g, key) > 1.0:
+            raise GainsError(f"{source}: guidance.{key} must not exceed 1 (a share of a limit)")
+    # Holding theta_c and stopping the pitch share the one moment of the shifter.
+    if g.pitch_hold_fraction + g.pitch_accel_fraction > 1.0:
+        raise GainsError(f"{source}: guidance.pitch_hold_fraction + "
+                         "guidance.pitch_accel_fraction must not exceed 1")  # fmt: skip
     return gains

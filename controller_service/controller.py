@@ -15,16 +15,16 @@ from auv_core import kernels
 from auv_core.kinematics import FloatArray
 from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample
-from controller_service.allocation import allocate
+from controller_service.allocation import SERVO_CHANNELS, ServoModel, allocate
 from controller_service.config import METHODS, Gains
-from controller_service.guidance import OuterLoop
+from controller_service.guidance import OuterLoop, authority
 from controller_service.laws import AFtFoNTSMC, Law, Method1Law, Method2Law, Method3Law
 from controller_service.parameters import needs_rebuild
 
 # DOF row each actuator channel drives: thrust -> u, rudder -> r, x_G -> q, y_G -> p.
 _CHANNEL_ROW = (0, 5, 4, 3)
 # Where the outer loop and the laws keep their state (what their reset() sets).
-_OUTER_STATE = ("integral", "_prev_nu_c", "_nu_c_dot")
+_OUTER_STATE = ("integral", "_prev_nu_c", "_nu_c_dot", "_theta_c")
 _LAW_STATE = ("d_alpha", "i_m", "i_p", "i_lam", "integrals")
 
 
@@ -79,8 +79,9 @@ class Controller:
 
     def __init__(self, *, method: str, gains: Gains, model: VehicleParams, dt: float) -> None:
         self.method, self.gains, self.model, self.dt = method, gains, model, dt
-        self.outer = OuterLoop(gains.kinematic, gains.guidance, dt)
+        self.outer = self._outer_loop(gains)
         self.law = make_law(method, gains, dt)
+        self.servos = ServoModel(model, dt)
         self._packed = kernels.pack_params(model)
         self._m = np.array(model.mass_matrix)
         self._m_inv = np.array(model.mass_matrix_inv)
@@ -96,7 +97,7 @@ class Controller:
         """
         if needs_rebuild(self.gains, gains):
             raise ValueError("fontsm.alpha or guidance.mode changed: build a new controller")
-        outer = OuterLoop(gains.kinematic, gains.guidance, self.dt)
+        outer = self._outer_loop(gains)
         law = make_law(self.method, gains, self.dt)
         for new, old, names in ((outer, self.outer, _OUTER_STATE), (law, self.law, _LAW_STATE)):
             for name in names:
@@ -106,9 +107,14 @@ class Controller:
             self._frozen = np.zeros(6)  # else the last saturation mask would stay frozen for good
         self.outer, self.law, self.gains = outer, law, gains
 
+    def _outer_loop(self, gains: Gains) -> OuterLoop:
+        auth = authority(self.model, gains.guidance, gains.allocation.speed_floor_m_s)
+        return OuterLoop(gains.kinematic, gains.guidance, self.dt, auth)
+
     def reset(self) -> None:
         self.outer.reset()
         self.law.reset()
+        self.servos.reset()
         self._frozen = np.zeros(6)
 
     def nominal_terms(self, eta: FloatArray, nu: FloatArray) -> FloatArray:
@@ -138,9 +144,14 @@ class Controller:
         out = self.law.step(e, nu, base, self._m, self._m_inv, self._frozen)
         alloc = allocate(out.tau, eta, nu, self.model, self.gains.allocation.speed_floor_m_s)
         saturated = np.array(alloc.saturated, dtype=np.float64)
+        rate_limited = self.servos.step(alloc.command)
         if self.gains.guidance.anti_windup:
             self._frozen = np.zeros(6)
             self._frozen[list(_CHANNEL_ROW)] = saturated
+            if self.gains.guidance.anti_windup_rate:
+                for channel, limited in zip(SERVO_CHANNELS, rate_limited, strict=True):
+                    if limited:
+                        self._frozen[_CHANNEL_ROW[channel]] = 1.0
         return ControlOutput(
             command=alloc.command,
             tau=out.tau,

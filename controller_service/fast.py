@@ -21,8 +21,10 @@ from auv_core.fractional import FastFractional, soe_step
 from auv_core.kinematics import FloatArray
 from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample, tangent_angles
+from controller_service.allocation import servo_constants
 from controller_service.config import METHODS, Gains
 from controller_service.controller import N_OUT, Controller, ControlOutput, output_from_row
+from controller_service.guidance import authority
 from controller_service.parameters import needs_rebuild
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
@@ -39,13 +41,18 @@ C_ANTIWINDUP, C_FLOOR, C_DT = 90, 91, 92
 C_B_K1, C_B_K2, C_B_EPS, C_B_LS, C_B_SCALE = 93, 94, 95, 96, 97  # baseline scalars
 C_W, C_XGMAX, C_YGMAX = 98, 99, 100
 C_B_PHI = 101  # baseline boundary layer (0: sign(S))
-N_CFG = 102
+# The actuators' authority (guidance.Authority) and the servo model (allocation.ServoModel).
+C_QMAX, C_ALPHA_TH, C_ALPHA_PSI_U2, C_AW_RATE, C_GLIDE = 102, 103, 104, 105, 106
+C_SV_SCALE, C_SV_GAIN, C_SV_REACH = 107, 110, 113  # 3 slots each: rudder, shifter, roll
+C_JERK_TH, C_JERK_PSI_U2 = 116, 117
+N_CFG = 118
 
 M_AFT, M_1, M_2, M_3 = 0, 1, 2, 3
 
-# Outer-loop state: integral (6), previous nu_c (6), filtered nu_c_dot (6), started (1).
-S_INT, S_PREV, S_NUCD, S_STARTED = 0, 6, 12, 18
-N_OUTER = 19
+# Outer-loop state: integral (6), previous nu_c (6), filtered nu_c_dot (6), started (1), the
+# rate-limited theta_c (1), and the servo model's positions (3: rudder, shifter, roll masses).
+S_INT, S_PREV, S_NUCD, S_STARTED, S_THC, S_SERVO = 0, 6, 12, 18, 19, 20
+N_OUTER = 23
 
 
 def pack_config(method: str, gains: Gains, model: VehicleParams, dt: float) -> FloatArray:
@@ -68,7 +75,16 @@ def pack_config(method: str, gains: Gains, model: VehicleParams, dt: float) -> F
     cfg[C_KZ], cfg[C_KH] = r.z1 / r.z2, r.h1 / r.h2
     cfg[C_DELTA], cfg[C_DEADZONE] = r.delta_s, a.dead_zone
     cfg[C_MAXCORR], cfg[C_UMIN], cfg[C_UMAX] = gd.max_correction_m_s, gd.u_min_m_s, gd.u_max_m_s
-    cfg[C_RATEMAX], cfg[C_THETAMAX] = gd.rate_max_rad_s, gd.theta_max_rad
+    auth = authority(model, gd, gains.allocation.speed_floor_m_s)
+    cfg[C_RATEMAX], cfg[C_THETAMAX] = gd.rate_max_rad_s, auth.theta_max_rad
+    cfg[C_QMAX], cfg[C_ALPHA_TH] = auth.pitch_rate_rad_s, auth.pitch_accel_rad_s2
+    cfg[C_ALPHA_PSI_U2], cfg[C_AW_RATE] = auth.yaw_accel_per_u2, float(gd.anti_windup_rate)
+    cfg[C_GLIDE] = float(auth.glide_slope)
+    cfg[C_JERK_TH], cfg[C_JERK_PSI_U2] = auth.pitch_jerk_rad_s3, auth.yaw_jerk_per_u2
+    servo = servo_constants(model, dt)
+    cfg[C_SV_SCALE : C_SV_SCALE + 3] = servo[0]
+    cfg[C_SV_GAIN : C_SV_GAIN + 3] = servo[1]
+    cfg[C_SV_REACH : C_SV_REACH + 3] = servo[2]
     cfg[C_FILTER], cfg[C_ANTIWINDUP] = gd.nu_c_dot_filter_s, float(gd.anti_windup)
     cfg[C_FLOOR], cfg[C_DT] = gains.allocation.speed_floor_m_s, dt
     if method == "method1":
@@ -161,6 +177,7 @@ def _outer(
     r[2, 0], r[2, 1], r[2, 2] = -sth, cth * sphi, cth * cphi
     corr = np.empty(3)
     corr_dot = np.empty(3)
+    depth_integral = st[S_INT + 2]
     for i in range(3):
         e_p = eta[i] - eta_d[i]
         eta_tilde[i] = e_p
@@ -187,31 +204,52 @@ def _outer(
     theta_c, psi_c, theta_c_dot, psi_c_dot = tangent_angles(
         vn, ve, vd, p_ddot[0] + corr_dot[0], p_ddot[1] + corr_dot[1], p_ddot[2] + corr_dot[2]
     )
-    if abs(theta_c) > cfg[C_THETAMAX]:
+    if abs(theta_c) > cfg[C_THETAMAX]:  # the glide slope (guidance.OuterLoop._velocity)
         theta_c = math.copysign(cfg[C_THETAMAX], theta_c)
         theta_c_dot = 0.0
+        if cfg[C_GLIDE] > 0.0:
+            st[S_INT + 2] = depth_integral
+    q_max = cfg[C_QMAX]
+    if q_max > 0.0:  # the rate-limited theta_c (guidance.OuterLoop._rate_limited_pitch)
+        theta_c_dot = _clip(theta_c_dot, -q_max, q_max)
+        previous = st[S_THC]
+        if st[S_STARTED] > 0.0 and abs(theta_c - previous) > q_max * dt:
+            step = math.copysign(q_max * dt, theta_c - previous)
+            theta_c, theta_c_dot = previous + step, math.copysign(q_max, step)
+    st[S_THC] = theta_c
     u_c = _clip(math.sqrt(vn * vn + ve * ve + vd * vd), cfg[C_UMIN], cfg[C_UMAX])
 
     e_a0, e_a1, e_a2 = eta[3], eta[4] - theta_c, _ssa(eta[5] - psi_c)
     eta_tilde[3], eta_tilde[4], eta_tilde[5] = e_a0, e_a1, e_a2
     rate = np.empty(3)
     ref_rate = (0.0, theta_c_dot, psi_c_dot)
+    u_eff = max(nu[0], cfg[C_FLOOR])
+    alphas = (0.0, cfg[C_ALPHA_TH], cfg[C_ALPHA_PSI_U2] * u_eff * u_eff)
+    jerks = (0.0, cfg[C_JERK_TH], cfg[C_JERK_PSI_U2] * u_eff * u_eff)
     for j in range(3):
         i = 3 + j
         lim = cfg[C_ILIM + i]
-        integ = _clip(st[S_INT + i] + eta_tilde[i] * dt, -lim, lim)
+        previous = st[S_INT + i]
+        integ = _clip(previous + eta_tilde[i] * dt, -lim, lim)
         st[S_INT + i] = integ
-        s_a = eta_tilde[i] + cfg[C_KETA + i] * integ
-        rate[j] = (
-            ref_rate[j]
-            - cfg[C_KETA + i] * eta_tilde[i]
-            - cfg[C_KS + i] * s_a
-            - cfg[C_RHO + i] * math.tanh(s_a / cfg[C_OM + i])
-        )
+        k_eta, k_s, rho, om = cfg[C_KETA + i], cfg[C_KS + i], cfg[C_RHO + i], cfg[C_OM + i]
+        s_a = eta_tilde[i] + k_eta * integ
+        feedback = -k_eta * eta_tilde[i] - k_s * s_a - rho * math.tanh(s_a / om)
+        alpha = alphas[j]
+        if alpha > 0.0:  # guidance.rate_bound
+            q0 = alpha / (k_eta + k_s + rho / om)
+            c = alpha * alpha / (2.0 * jerks[j])
+            q_stop = math.sqrt(c * c + 2.0 * alpha * abs(eta_tilde[i])) - c
+            bound = math.sqrt(q0 * q0 + q_stop * q_stop)
+            if abs(feedback) > bound:
+                feedback = math.copysign(bound, feedback)
+                st[S_INT + i] = previous
+        rate[j] = ref_rate[j] + feedback
     rmax = cfg[C_RATEMAX]
+    qmax = q_max if q_max > 0.0 else rmax
     nu_c[0], nu_c[1], nu_c[2] = u_c, nu[1], nu[2]
     nu_c[3] = _clip(rate[0] - sth * rate[2], -rmax, rmax)
-    nu_c[4] = _clip(cphi * rate[1] + cth * sphi * rate[2], -rmax, rmax)
+    nu_c[4] = _clip(cphi * rate[1] + cth * sphi * rate[2], -qmax, qmax)
     nu_c[5] = _clip(-sphi * rate[1] + cth * cphi * rate[2], -rmax, rmax)
 
     a = dt / (cfg[C_FILTER] + dt)
@@ -429,6 +467,15 @@ def controller_step(
     if cfg[C_ANTIWINDUP] > 0.0:
         frozen[:] = 0.0
         frozen[0], frozen[5], frozen[4], frozen[3] = sat[0], sat[1], sat[2], sat[3]
+    # allocation.ServoModel: rudder (row r), shifter (row q), roll masses (row p).
+    for k in range(3):
+        c = command[1 + k]
+        target = math.asin(c * cfg[C_SV_SCALE + k]) if k == 2 else c * cfg[C_SV_SCALE + k]
+        move = (target - outer[S_SERVO + k]) * cfg[C_SV_GAIN + k]
+        reach = cfg[C_SV_REACH + k]
+        outer[S_SERVO + k] += _clip(move, -reach, reach)
+        if abs(move) > reach and cfg[C_ANTIWINDUP] > 0.0 and cfg[C_AW_RATE] > 0.0:
+            frozen[5 - k] = 1.0
     out[4:10] = tau
     out[10:16] = nu_c
     out[16:22] = eta_tilde

@@ -15,6 +15,21 @@ is how an underactuated torpedo removes sway and heave errors: by steering its v
 Guidance outputs are bounded (correction, surge, rates, pitch) and the outer integrals clamped.
 psi_c_dot and theta_c_dot come from the exact derivative of v_c (measured velocity and the
 reference's acceleration), never from differencing angles.
+
+The ``velocity`` guidance keeps its commands inside what the actuators can deliver
+(:class:`Authority`, docs/paper_notes.md section 8), all derived from the controller's vehicle
+model and a share of each limit:
+
+* |theta_c| <= theta_max = asin(f_hold m_s g stroke / (W BG)): a pitch the shifter can hold
+  against the restoring moment (a glide slope; the depth integral stops while it binds);
+* theta_c is rate-limited, and q_c bounded, to q_max = f_rate m_s s_dot_max / (m BG): the
+  pitch rate along which the shifter's speed keeps up with the restoring moment;
+* the attitude rows of eq. 28 (theta and psi) are bounded by the rate from which the
+  actuator's share of its moment stops the vehicle at the commanded attitude, the moment built
+  up at the actuator's speed (:func:`rate_bound`), with alpha = f_acc m_s g stroke / M_qq
+  and jerk m_s g s_dot_max / M_qq for pitch, alpha = f_acc l_r |Y_uud| delta_max u^2 / M_rr and
+  jerk l_r |Y_uud| delta_dot_max u^2 / M_rr for yaw at the current speed (u >= the
+  allocation's speed floor); the row's integral stops while the bound binds.
 """
 
 from __future__ import annotations
@@ -25,8 +40,86 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_core.kinematics import FloatArray, euler_rate_matrix_inv, rotation_nb, ssa
+from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample, tangent_attitude
 from controller_service.config import Guidance, Kinematic
+
+
+@dataclass(frozen=True)
+class Authority:
+    """What the pitch shifter and the rudder can deliver, as limits on the outer loop's commands.
+
+    Derived by :func:`authority` from the controller's vehicle model and the guidance's shares
+    (docs/paper_notes.md, section 8). A zero turns the corresponding shaping off.
+    """
+
+    theta_max_rad: float  # bound on |theta_c|
+    glide_slope: bool  # theta_max_rad comes from the shifter: the depth integral stops there
+    pitch_rate_rad_s: float  # bound on |theta_c_dot| and |q_c| (0: only rate_max_rad_s)
+    pitch_accel_rad_s2: float  # alpha_theta, the planned pitch deceleration (0: no bound)
+    pitch_jerk_rad_s3: float  # how fast the shifter's speed can change the pitch acceleration
+    yaw_accel_per_u2: float  # alpha_psi / u^2 (rad/s^2 per (m/s)^2; 0: no bound)
+    yaw_jerk_per_u2: float  # the same for the rudder's rate limit, / u^2
+    speed_floor_m_s: float  # u in alpha_psi is at least this (the allocation's floor)
+
+
+def authority(model: VehicleParams, guid: Guidance, speed_floor_m_s: float) -> Authority:
+    """The limits of :class:`Authority` for ``model`` (the controller's nominal vehicle).
+
+    m_s g stroke is the shifter's largest pitch moment (W x_G,max), W BG the restoring moment
+    per unit sin(theta) (z_G W - z_B B), m_s s_dot_max / m the fastest shift of the CG, M_qq
+    and M_rr the pitch and yaw entries of M (rigid body plus added inertia), and the rudder's
+    yaw moment is l_r |Y_uud| delta_max u^2 (docs/model.md).
+    """
+    rb, ps, rd = model.rigid_body, model.pitch_shifter, model.rudder
+    moment = rb.weight_N * model.x_g_max_m
+    bg_moment = abs(rb.r_g_m[2] * rb.weight_N - rb.r_b_m[2] * rb.buoyancy_N)
+    theta_max = guid.theta_max_rad
+    share = guid.pitch_hold_fraction * moment / bg_moment if bg_moment > 0.0 else math.inf
+    if guid.pitch_hold_fraction > 0.0 and share < 1.0:
+        theta_max = min(theta_max, math.asin(share))
+    pitch_rate = 0.0
+    if guid.pitch_rate_fraction > 0.0:
+        cg_rate = ps.mass_kg * ps.rate_max_m_s / rb.mass_kg
+        bg = bg_moment / rb.weight_N
+        follow = guid.pitch_rate_fraction * cg_rate / bg if bg > 0.0 else math.inf
+        pitch_rate = min(guid.rate_max_rad_s, follow)
+    m_qq, m_rr = float(model.mass_matrix[4, 4]), float(model.mass_matrix[5, 5])
+    yaw_per_u2 = rd.lever_m * abs(rd.Y_uudelta)  # rudder yaw moment per rad and (m/s)^2
+    return Authority(
+        theta_max_rad=theta_max,
+        glide_slope=guid.pitch_hold_fraction > 0.0,
+        pitch_rate_rad_s=pitch_rate,
+        pitch_accel_rad_s2=guid.pitch_accel_fraction * moment / m_qq,
+        pitch_jerk_rad_s3=ps.mass_kg * rb.gravity_m_s2 * ps.rate_max_m_s / m_qq,
+        yaw_accel_per_u2=guid.yaw_accel_fraction * yaw_per_u2 * rd.angle_max_rad / m_rr,
+        yaw_jerk_per_u2=yaw_per_u2 * rd.rate_max_rad_s / m_rr,
+        speed_floor_m_s=speed_floor_m_s,
+    )
+
+
+def stopping_rate(alpha: float, jerk: float, error: float) -> float:
+    """The rate (rad/s) from which a stop at deceleration ``alpha`` ends within ``error`` (rad).
+
+    The actuator's speed builds the deceleration up at ``jerk`` (rad/s^3) from zero and lets
+    it down again, so a stop from rate q covers q^2 / (2 alpha) + q alpha / (2 jerk); inverted,
+    q = sqrt(c^2 + 2 alpha |e|) - c with c = alpha^2 / (2 jerk) (exact for q >= alpha^2 / jerk;
+    below, the stop never reaches alpha and is shorter than the bound assumes).
+    """
+    c = alpha * alpha / (2.0 * jerk)
+    return math.sqrt(c * c + 2.0 * alpha * abs(error)) - c
+
+
+def rate_bound(alpha: float, jerk: float, gain: float, error: float) -> float:
+    """The bound sqrt(q0^2 + q_stop^2) on what an attitude row's feedback asks (rad/s).
+
+    q_stop is :func:`stopping_rate`; q0 = alpha / gain is the rate below which the row's
+    small-signal law (gain k) never asks more than alpha: the bound leaves the linear loop and
+    its integral alone near e = 0 and is the stopping rate for large errors.
+    """
+    q0 = alpha / gain
+    q_stop = stopping_rate(alpha, jerk, error)
+    return math.sqrt(q0 * q0 + q_stop * q_stop)
 
 
 @dataclass(frozen=True)
@@ -38,13 +131,20 @@ class GuidanceOutput:
     eta_tilde: FloatArray
     s_eta: FloatArray
     attitude_c: FloatArray  # [phi_c, theta_c, psi_c] the inner loop is steering to
+    attitude_c_dot: FloatArray | None = None  # their rates (the feed-forward), velocity mode
+    attitude_rate_c: FloatArray | None = None  # the Euler-angle rates commanded, velocity mode
 
 
 class OuterLoop:
     """Stateful outer loop: the integral of eta_tilde and the filtered derivative of nu_c."""
 
-    def __init__(self, kin: Kinematic, guid: Guidance, dt: float) -> None:
-        self.kin, self.guid, self.dt = kin, guid, dt
+    def __init__(
+        self, kin: Kinematic, guid: Guidance, dt: float, auth: Authority | None = None
+    ) -> None:
+        """``auth`` (from :func:`authority`) is needed by the ``velocity`` guidance."""
+        if guid.mode == "velocity" and auth is None:
+            raise ValueError("the velocity guidance needs the actuators' Authority")
+        self.kin, self.guid, self.dt, self.auth = kin, guid, dt, auth
         self.kappa_eta = np.array(kin.kappa_eta)
         self.kappa_s = np.array(kin.kappa_s)
         self.rho_s = np.array(kin.rho_s)
@@ -61,13 +161,16 @@ class OuterLoop:
         self.integral = np.zeros(6)
         self._prev_nu_c: FloatArray | None = None
         self._nu_c_dot = np.zeros(6)
+        self._theta_c: float | None = None  # the rate-limited theta_c of the last period
 
     def step(self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray) -> GuidanceOutput:
         """One control period: update the integrals and return the commands."""
+        att_dot: FloatArray | None = None
+        att_rate: FloatArray | None = None
         if self.guid.mode == "literal":
             nu_c, eta_tilde, s_eta, att_c = self._literal(ref, eta)
         else:
-            nu_c, eta_tilde, s_eta, att_c = self._velocity(ref, eta, nu)
+            nu_c, eta_tilde, s_eta, att_c, att_dot, att_rate = self._velocity(ref, eta, nu)
         # The derivative of nu_c for tau_eq: a first-order filtered difference of the actuated
         # rows (rates and speeds, which never wrap); zero on the first period.
         raw = np.zeros(6) if self._prev_nu_c is None else (nu_c - self._prev_nu_c) / self.dt
@@ -76,7 +179,7 @@ class OuterLoop:
         self._prev_nu_c = nu_c
         nu_c_dot = self._nu_c_dot.copy()
         nu_c_dot[1:3] = 0.0
-        return GuidanceOutput(nu_c, nu_c_dot, eta_tilde, s_eta, att_c)
+        return GuidanceOutput(nu_c, nu_c_dot, eta_tilde, s_eta, att_c, att_dot, att_rate)
 
     def _integrate(self, eta_tilde: FloatArray, clamp: bool) -> FloatArray:
         self.integral = self.integral + eta_tilde * self.dt
@@ -105,7 +208,7 @@ class OuterLoop:
 
     def _velocity(
         self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
         g = self.guid
         k_eta, k_s, rho, om = self.kappa_eta, self.kappa_s, self.rho_s, self.omega_s
         r_nb = rotation_nb(float(eta[3]), float(eta[4]), float(eta[5]))
@@ -132,27 +235,58 @@ class OuterLoop:
         a_c = ref.p_ddot + corr_dot
 
         theta_c, psi_c, theta_c_dot, psi_c_dot = tangent_attitude(v_c, a_c)
-        if abs(theta_c) > g.theta_max_rad:
-            theta_c = math.copysign(g.theta_max_rad, theta_c)
+        auth = self.auth
+        if auth is None:
+            raise ValueError("the velocity guidance needs the actuators' Authority")
+        if abs(theta_c) > auth.theta_max_rad:
+            # Glide slope: a climb steeper than the shifter can hold is not commanded, and the
+            # depth error that asks for it is not integrated meanwhile.
+            theta_c = math.copysign(auth.theta_max_rad, theta_c)
             theta_c_dot = 0.0
+            if auth.glide_slope:
+                integral[2] = self.integral[2]
+        theta_c, theta_c_dot = self._rate_limited_pitch(theta_c, theta_c_dot)
         u_c = min(max(float(np.linalg.norm(v_c)), g.u_min_m_s), g.u_max_m_s)
 
-        # Attitude: the same integral sliding law against the commanded attitude.
+        # Attitude: the same integral sliding law against the commanded attitude, each rate
+        # bounded by what the actuator's authority can stop (module docstring).
         att_c = np.array([0.0, theta_c, psi_c])
         e_a = np.array([float(eta[3]), float(eta[4]) - theta_c, float(ssa(float(eta[5]) - psi_c))])
+        previous = self.integral.copy()
         integral[3:] = np.clip(integral[3:] + e_a * self.dt, -self.limit[3:], self.limit[3:])
-        self.integral = integral
         s_a = e_a + k_eta[3:] * integral[3:]
-        att_rate = (
-            np.array([0.0, theta_c_dot, psi_c_dot])
-            - k_eta[3:] * e_a
-            - k_s[3:] * s_a
-            - rho[3:] * np.tanh(s_a / om[3:])
-        )
+        ref_rate = np.array([0.0, theta_c_dot, psi_c_dot])
+        feedback = -k_eta[3:] * e_a - k_s[3:] * s_a - rho[3:] * np.tanh(s_a / om[3:])
+        u_eff = max(float(nu[0]), auth.speed_floor_m_s)
+        alphas = (0.0, auth.pitch_accel_rad_s2, auth.yaw_accel_per_u2 * u_eff * u_eff)
+        jerks = (0.0, auth.pitch_jerk_rad_s3, auth.yaw_jerk_per_u2 * u_eff * u_eff)
+        for j in (1, 2):
+            if alphas[j] > 0.0:
+                gain = k_eta[3 + j] + k_s[3 + j] + rho[3 + j] / om[3 + j]
+                bound = rate_bound(alphas[j], jerks[j], float(gain), float(e_a[j]))
+                if abs(feedback[j]) > bound:
+                    feedback[j] = math.copysign(bound, feedback[j])
+                    integral[3 + j] = previous[3 + j]
+        self.integral = integral
+        att_rate = ref_rate + feedback
         pqr = euler_rate_matrix_inv(float(eta[3]), float(eta[4])) @ att_rate
-        pqr = np.clip(pqr, -g.rate_max_rad_s, g.rate_max_rad_s)
+        rmax = g.rate_max_rad_s
+        qmax = auth.pitch_rate_rad_s if auth.pitch_rate_rad_s > 0.0 else rmax
+        pqr = np.clip(pqr, [-rmax, -qmax, -rmax], [rmax, qmax, rmax])
 
         nu_c = np.array([u_c, nu[1], nu[2], pqr[0], pqr[1], pqr[2]])
         eta_tilde = np.concatenate([e_p, e_a])
         s_eta = np.concatenate([s_p, s_a])
-        return nu_c, eta_tilde, s_eta, att_c
+        return nu_c, eta_tilde, s_eta, att_c, ref_rate, att_rate
+
+    def _rate_limited_pitch(self, theta: float, theta_dot: float) -> tuple[float, float]:
+        """theta_c moving at most pitch_rate_rad_s from the last period's; its rate too."""
+        q_max = self.auth.pitch_rate_rad_s if self.auth is not None else 0.0
+        previous = self._theta_c
+        if q_max > 0.0:
+            theta_dot = min(max(theta_dot, -q_max), q_max)
+            if previous is not None and abs(theta - previous) > q_max * self.dt:
+                step = math.copysign(q_max * self.dt, theta - previous)
+                theta, theta_dot = previous + step, math.copysign(q_max, step)
+        self._theta_c = theta
+        return theta, theta_dot

@@ -104,6 +104,8 @@ _HI_TIME = 10.0
 _HI_WIDTH = 100.0
 _HI_SMALL = 10.0
 _HI_CLAMP = 1e3
+# Shares of an actuator's limit (guidance.*_fraction): at most all of it.
+_HI_FRACTION = 1.0
 
 
 @dataclass(frozen=True)
@@ -155,6 +157,21 @@ _FIELDS: dict[tuple[str, str], _Field] = {
     ),
     ("guidance", "anti_windup"): _Field(
         "ANTIWINDUP", _BOOL, "freeze integrals of saturated rows (0/1)"
+    ),
+    ("guidance", "pitch_hold_fraction"): _Field(
+        "PHOLD", _HI_FRACTION, "shifter moment share for steady theta_c, 0 off"
+    ),
+    ("guidance", "pitch_accel_fraction"): _Field(
+        "PACC", _HI_FRACTION, "shifter moment share to stop pitch, 0 off"
+    ),
+    ("guidance", "pitch_rate_fraction"): _Field(
+        "PRATE", _HI_FRACTION, "shifter speed share for pitch rate, 0 off"
+    ),
+    ("guidance", "yaw_accel_fraction"): _Field(
+        "YACC", _HI_FRACTION, "rudder moment share to stop yaw, 0 off"
+    ),
+    ("guidance", "anti_windup_rate"): _Field(
+        "AWRATE", _BOOL, "freeze also while a servo is rate-limited (0/1)"
     ),
     ("allocation", "speed_floor_m_s"): _Field(
         "UFLOOR", _HI_SPEED, "surge floor of the rudder authority [m/s]"

@@ -258,15 +258,12 @@ def test_a_start_with_no_waypoint_up_to_its_last_item_is_refused() -> None:
     assert ap.step(0.0, np.array([500.0, 0.0, 2.0, 0.0, 0.0, 0.0])) is not None  # a transit
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="after a 3 m descent over 20 m the depth overshoots and swings (1.21 m at worst on "
-    "the level leg, 0.36 m on average): the guidance and law, tuned for the paper's gentle "
-    "helix, do not settle a step in depth; measured in-process from rest, deterministic",
-)
 def test_after_a_descent_the_depth_settles_on_the_level_leg() -> None:
+    # A strict xfail until issue 12: with the outer loop of paper notes section 3 the depth
+    # overshot and swung after this 3 m descent over 20 m (1.21 m at worst on the level leg,
+    # 0.36 m on average). Bounded by the shifter's authority (section 8) it holds 0.10 m.
     items = [speed(0, 1.0), wp(1, 0, 0, 2), wp(2, 20, 0, 5), wp(3, 40, 0, 5)]
     plan = plan_mission(items, HOME)
     rec = _track(plan, plan.duration_s, (0.0, 0.0, 2.0, 0.0, 0.0, 0.0))
     level = (rec.t > plan.arrive_s[1]) & (rec.t < plan.arrive_s[2])
-    assert np.max(np.abs(rec.eta[level, 2] - rec.eta_d[level, 2])) < 0.5
+    assert np.max(np.abs(rec.eta[level, 2] - rec.eta_d[level, 2])) < 0.3

@@ -12,9 +12,10 @@ import pytest
 from auv_core.kinematics import FloatArray
 from auv_core.params import load_vehicle_params
 from auv_core.trajectories import scenario_initial_eta, scenario_reference
-from controller_service.config import load_gains
+from controller_service.config import Gains, load_gains
 from controller_service.fast import make_controller
 from controller_service.nominal import load_nominal_model
+from controller_service.parameters import ParamTable
 from ground_tools.closed_loop import RunRecord, run_closed_loop
 from ground_tools.metrics import (
     DOF,
@@ -243,8 +244,15 @@ GAINS = load_gains()
 NOMINAL = load_nominal_model()
 
 
+#: The outer loop of paper notes section 3, before issue 12 bounded it by the actuators'
+#: authority (section 8): every share 0 and the anti-windup blind to rate limits.
+SECTION3_LOOP = GAINS
+for _pid in ("GDN_PHOLD", "GDN_PACC", "GDN_PRATE", "GDN_YACC", "GDN_AWRATE"):
+    SECTION3_LOOP = ParamTable(SECTION3_LOOP).set(_pid, 0.0)
+
+
 @cache
-def _scenario2(method: str, start: str, duration: float) -> RunRecord:
+def _scenario2(method: str, start: str, duration: float, gains: Gains = GAINS) -> RunRecord:
     """Scenario 2 under its disturbance (eq. 58, seed 1), at rest from ``start``: the paper's
     start, or the reference at t = 0 three metres deeper ("deeper")."""
     eta0 = list(scenario_initial_eta(2))
@@ -253,7 +261,7 @@ def _scenario2(method: str, start: str, duration: float) -> RunRecord:
         eta0[2] += 3.0
     return run_closed_loop(
         plant_params=P,
-        controller=make_controller(method=method, gains=GAINS, model=NOMINAL, dt=DT),
+        controller=make_controller(method=method, gains=gains, model=NOMINAL, dt=DT),
         reference=scenario_reference(2),
         duration=duration,
         dt=DT,
@@ -264,7 +272,9 @@ def _scenario2(method: str, start: str, duration: float) -> RunRecord:
 
 def test_scenario2_from_the_paper_start_settles() -> None:
     m = run_metrics(_scenario2("aftfontsmc", "paper", 1000.0))
-    assert m["mae"]["total"] == pytest.approx(2.65e-2, rel=0.05)
+    # 2.65e-2 with the outer loop of paper notes section 3; its actuator envelope (section 8)
+    # slows the first turn from rest and costs 5%.
+    assert m["mae"]["total"] == pytest.approx(2.79e-2, rel=0.05)
     assert m["settled"] is True, m["verdict"]
     v = m["verdict"]
     assert v["theta_amplitude_deg"] < 0.5 * THETA_AMPLITUDE_DEG
@@ -275,15 +285,25 @@ def test_scenario2_from_the_paper_start_settles() -> None:
 
 
 def test_scenario2_three_metres_below_the_reference_locks_into_a_pitch_limit_cycle() -> None:
-    # Found by studies/initial_states.toml: the shipped gains ask for more pitch acceleration
-    # than the shifter gives, and the loop locks into a relay oscillation at the hull's pitch
-    # period (theta +-25 deg, x_G on its stops more than half the time).
-    m = run_metrics(_scenario2("aftfontsmc", "deeper", 1000.0))
+    # Found by studies/initial_states.toml (issue 12): the outer loop of section 3 asks for
+    # more pitch acceleration than the shifter gives, and the loop locks into a relay
+    # oscillation at the hull's pitch period (theta +-25 deg, x_G on its stops more than half
+    # the time). The shipped loop, bounded by the actuators' authority, settles from this
+    # start (studies/issue12_starts.toml); the section-3 loop is kept to test the rule on.
+    m = run_metrics(_scenario2("aftfontsmc", "deeper", 1000.0, SECTION3_LOOP))
     v = m["verdict"]
     assert v["verdict"] == "limit_cycle" and m["settled"] is False, v
     assert v["theta_amplitude_deg"] > 5.0 * THETA_AMPLITUDE_DEG
     assert v["period_s"] is not None and 10.0 < v["period_s"] < 20.0
     assert m["saturation_fraction"]["x_G"] > 0.3
+
+
+def test_scenario2_three_metres_below_the_reference_settles_with_the_shipped_loop() -> None:
+    m = run_metrics(_scenario2("aftfontsmc", "deeper", 1000.0))
+    v = m["verdict"]
+    assert m["settled"] is True, v
+    assert v["theta_amplitude_deg"] < 0.5 * THETA_AMPLITUDE_DEG
+    assert m["saturation_fraction"]["x_G"] < 0.01
 
 
 def test_method1_as_printed_drifts_away() -> None:

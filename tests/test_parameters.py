@@ -63,7 +63,7 @@ def test_every_gains_leaf_is_one_parameter() -> None:
     covered = Counter((p.section, p.field, p.index) for p in PARAMS)
     assert set(covered) == set(_leaves(GAINS))
     assert max(covered.values()) == 1
-    assert len(IDS) == 133
+    assert len(IDS) == 138
 
 
 @pytest.mark.parametrize(
@@ -239,7 +239,12 @@ def _copy_state(src: FastController, dst: FastController) -> None:
 CHANGES = [
     ("aftfontsmc", "FNT_X1_U", 2.5), ("aftfontsmc", "RCH_X4_R", 6.0),
     ("aftfontsmc", "ADP_PHI_0", 0.3), ("aftfontsmc", "ADP_LAM0_1", 2.0),
-    ("aftfontsmc", "KIN_KETA_PSI", 2.0), ("aftfontsmc", "GDN_ANTIWINDUP", 0.0),
+    # An outer gain of the attitude rows would not show on these states: their heading and
+    # pitch errors ask for more than the actuators can stop, so the envelope of the outer
+    # loop (guidance.rate_bound) binds whatever kappa_eta is; the shares that set the
+    # envelope do show, and so does a position gain.
+    ("aftfontsmc", "KIN_KETA_Z", 2.0), ("aftfontsmc", "GDN_ANTIWINDUP", 0.0),
+    ("aftfontsmc", "GDN_YACC", 0.6), ("aftfontsmc", "GDN_PACC", 0.2),
     ("method1", "M1_L4_U", 1.6), ("method2", "M2_L3_R", 2.4), ("method3", "M3_EPS", 3.0),
     ("method1", "M1_BLAYER", 5.0), ("method2", "M2_BLAYER", 5.0), ("method3", "M3_BLAYER", 5.0),
 ]  # fmt: skip

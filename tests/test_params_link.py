@@ -54,7 +54,7 @@ def test_get_set_and_the_list(vehicle) -> None:  # type: ignore[no-untyped-def]
     assert load_gains(saved).reaching.z1 == 4.25  # kept in the --save-gains overlay
     listed = _ground("param", "list", "--connect", address)
     rows = [line.split() for line in listed.stdout.splitlines()]
-    assert listed.returncode == 0 and len(rows) == 133
+    assert listed.returncode == 0 and len(rows) == 138
     assert rows[[r[0] for r in rows].index("RCH_Z1")][:2] == ["RCH_Z1", "4.25"]
 
 
