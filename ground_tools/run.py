@@ -60,16 +60,21 @@ class RunSpec:
     rerun: str = "off"  # the controller's telemetry sink; save: also gets the truth beside it
 
 
-def same_core() -> Any:
-    """preexec_fn pinning a child to this process's first CPU (Linux), else None.
+def same_core(index: int = 0) -> Any:
+    """preexec_fn pinning a child to one of this process's CPUs, the first by default (Linux).
 
     The two processes strictly alternate (in real time too, within each period); on one core
     the sender hands the CPU straight to the receiver instead of waking another core for every
     message (DESIGN.md §8 measured 150 us per exchange across cores, 60-80 us on one).
+    ``index`` picks another of this process's CPUs (modulo their count), so that several pairs
+    running at once spread over the cores, one pair to a core.
     """
     import os
 
-    cpu = min(os.sched_getaffinity(0)) if hasattr(os, "sched_setaffinity") else None
+    cpu = None
+    if hasattr(os, "sched_setaffinity"):
+        cpus = sorted(os.sched_getaffinity(0))
+        cpu = cpus[index % len(cpus)]
 
     def setup() -> None:
         _die_with_parent()
