@@ -26,7 +26,9 @@ from auv_core.config import (
 V6 = tuple[float, float, float, float, float, float]
 V3 = tuple[float, float, float]
 
-METHODS = ("aftfontsmc", "method1", "method2", "method3")
+METHODS = ("aftfontsmc", "method1", "method2", "method3", "remus")
+#: The methods of the paper (its Table 3); "remus" is the project's practitioner's baseline.
+PAPER_METHODS = METHODS[:4]
 
 
 class GainsError(ConfigError):
@@ -147,6 +149,41 @@ class Method3:
 
 
 @dataclass(frozen=True)
+class Remus:
+    """A REMUS-class autopilot (docs/paper_notes.md, "A practitioner's baseline").
+
+    Integral line-of-sight heading (Fossen 2021, ch. 12; Borhaug, Pavlov & Pettersen 2008), a
+    depth -> pitch -> moving-mass cascade and a surge PI with drag feed-forward, each loop's
+    gain in the unit of the acceleration it asks for (tau = M_ii times it). The ``*_int_max``
+    bound what an integral term may contribute, in the unit of that term.
+    """
+
+    k_x: float = num(NONNEG)  # along-track P on the surge command [1/s]
+    k_ix: float = num(NONNEG)  # along-track I [1/s^2]
+    along_max_m_s: float = num(NONNEG)  # |u_c - |p_d_dot|| from the along-track PI
+    along_int_max_m_s: float = num(NONNEG)
+    k_u: float = num(POS)  # surge P [1/s]
+    k_iu: float = num(NONNEG)  # surge I [1/s^2]
+    surge_int_max_m_s2: float = num(NONNEG)
+    lookahead_m: float = num(POS)  # ILOS look-ahead distance Delta
+    k_y: float = num(NONNEG)  # ILOS integral gain kappa (0: plain LOS)
+    cross_int_max_m: float = num(NONNEG)  # |kappa y_int|: the crab angle <= atan(this / Delta)
+    k_psi: float = num(POS)  # heading P [1/s^2]; r_c = k_psi / k_r ssa(psi_d - psi)
+    k_r: float = num(POS)  # yaw-rate damping [1/s]
+    k_ipsi: float = num(NONNEG)  # heading I [1/s^3]
+    heading_int_max_rad_s2: float = num(NONNEG)
+    k_z: float = num(NONNEG)  # depth P [1/m]: theta_d = theta_path + atan(k_z e_z + ...)
+    k_iz: float = num(NONNEG)  # depth I [1/(m s)]
+    depth_int_max: float = num(NONNEG)  # |k_iz int e_z|, inside the atan
+    k_theta: float = num(POS)  # pitch P [1/s^2]; q_c = k_theta / k_q (theta_d - theta)
+    k_q: float = num(POS)  # pitch-rate damping [1/s]
+    k_itheta: float = num(NONNEG)  # pitch I [1/s^3]
+    pitch_int_max_rad_s2: float = num(NONNEG)
+    k_phi: float = num(NONNEG)  # roll P [1/s^2]
+    k_p: float = num(NONNEG)  # roll-rate damping [1/s]
+
+
+@dataclass(frozen=True)
 class Gains:
     kinematic: Kinematic
     fontsm: Fontsm
@@ -157,6 +194,7 @@ class Gains:
     method1: Method1
     method2: Method2
     method3: Method3
+    remus: Remus
     source: str = "<memory>"
 
 
@@ -170,6 +208,7 @@ _SECTIONS: dict[str, type] = {
     "method1": Method1,
     "method2": Method2,
     "method3": Method3,
+    "remus": Remus,
 }
 
 

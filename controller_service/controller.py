@@ -20,6 +20,7 @@ from controller_service.config import METHODS, Gains
 from controller_service.guidance import OuterLoop, authority
 from controller_service.laws import AFtFoNTSMC, Law, Method1Law, Method2Law, Method3Law
 from controller_service.parameters import needs_rebuild
+from controller_service.remus import RemusAutopilot
 
 # DOF row each actuator channel drives: thrust -> u, rudder -> r, x_G -> q, y_G -> p.
 _CHANNEL_ROW = (0, 5, 4, 3)
@@ -62,7 +63,8 @@ def output_from_row(row: FloatArray) -> ControlOutput:
 
 
 def make_law(method: str, gains: Gains, dt: float) -> Law:
-    """The inner-loop law by name: aftfontsmc, method1, method2, method3."""
+    """The inner-loop law by name: aftfontsmc, method1, method2, method3 ("remus" has none:
+    :class:`~controller_service.remus.RemusAutopilot` replaces the outer loop and the law)."""
     if method == "aftfontsmc":
         return AFtFoNTSMC(gains.fontsm, gains.reaching, gains.adaptive, dt)
     if method == "method1":
@@ -74,13 +76,27 @@ def make_law(method: str, gains: Gains, dt: float) -> Law:
     raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
 
 
+def make_remus(gains: Gains, model: VehicleParams, dt: float) -> RemusAutopilot:
+    """The REMUS-class autopilot inside the envelope the other methods' guidance keeps."""
+    g = gains.guidance
+    auth = authority(model, g, gains.allocation.speed_floor_m_s)
+    return RemusAutopilot(gains.remus, model=model, dt=dt, u_min_m_s=g.u_min_m_s,
+                          u_max_m_s=g.u_max_m_s, rate_max_rad_s=g.rate_max_rad_s,
+                          pitch_rate_rad_s=auth.pitch_rate_rad_s,
+                          theta_max_rad=auth.theta_max_rad)  # fmt: skip
+
+
 class Controller:
-    """Dual-loop trajectory-tracking controller (paper Fig. 2) with a selectable inner law."""
+    """Dual-loop trajectory-tracking controller (paper Fig. 2) with a selectable inner law, or
+    the REMUS-class autopilot (method "remus") in place of both loops."""
 
     def __init__(self, *, method: str, gains: Gains, model: VehicleParams, dt: float) -> None:
+        if method not in METHODS:
+            raise ValueError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
         self.method, self.gains, self.model, self.dt = method, gains, model, dt
         self.outer = self._outer_loop(gains)
-        self.law = make_law(method, gains, dt)
+        self.remus = make_remus(gains, model, dt) if method == "remus" else None
+        self.law = make_law(method, gains, dt) if self.remus is None else None
         self.servos = ServoModel(model, dt)
         self._packed = kernels.pack_params(model)
         self._m = np.array(model.mass_matrix)
@@ -98,14 +114,20 @@ class Controller:
         if needs_rebuild(self.gains, gains):
             raise ValueError("fontsm.alpha or guidance.mode changed: build a new controller")
         outer = self._outer_loop(gains)
-        law = make_law(self.method, gains, self.dt)
-        for new, old, names in ((outer, self.outer, _OUTER_STATE), (law, self.law, _LAW_STATE)):
-            for name in names:
-                if hasattr(old, name):
-                    setattr(new, name, getattr(old, name))
+        if self.remus is not None:
+            remus = make_remus(gains, self.model, self.dt)
+            remus.integrals = self.remus.integrals
+            self.remus = remus
+        else:
+            law = make_law(self.method, gains, self.dt)
+            for new, old, names in ((outer, self.outer, _OUTER_STATE), (law, self.law, _LAW_STATE)):
+                for name in names:
+                    if hasattr(old, name):
+                        setattr(new, name, getattr(old, name))
+            self.law = law
         if not gains.guidance.anti_windup:
             self._frozen = np.zeros(6)  # else the last saturation mask would stay frozen for good
-        self.outer, self.law, self.gains = outer, law, gains
+        self.outer, self.gains = outer, gains
 
     def _outer_loop(self, gains: Gains) -> OuterLoop:
         auth = authority(self.model, gains.guidance, gains.allocation.speed_floor_m_s)
@@ -113,7 +135,10 @@ class Controller:
 
     def reset(self) -> None:
         self.outer.reset()
-        self.law.reset()
+        if self.law is not None:
+            self.law.reset()
+        if self.remus is not None:
+            self.remus.reset()
         self.servos.reset()
         self._frozen = np.zeros(6)
 
@@ -137,12 +162,20 @@ class Controller:
     def step(self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray) -> ControlOutput:
         eta = np.asarray(eta, dtype=np.float64)
         nu = np.asarray(nu, dtype=np.float64)
-        g = self.outer.step(ref, eta, nu)
-        e = nu - g.nu_c
-        e[1:3] = 0.0  # sway and heave have no actuator
-        base = self._m @ g.nu_c_dot + self.nominal_terms(eta, nu)
-        out = self.law.step(e, nu, base, self._m, self._m_inv, self._frozen)
-        alloc = allocate(out.tau, eta, nu, self.model, self.gains.allocation.speed_floor_m_s)
+        if self.remus is not None:
+            rm = self.remus.step(ref, eta, nu, self._frozen)
+            tau, nu_c, eta_tilde = rm.tau, rm.nu_c, rm.eta_tilde
+            sliding, lam = np.zeros(6), np.zeros(3)
+        else:
+            if self.law is None:
+                raise RuntimeError("a controller without a law")  # not reached: __init__
+            g = self.outer.step(ref, eta, nu)
+            e = nu - g.nu_c
+            e[1:3] = 0.0  # sway and heave have no actuator
+            base = self._m @ g.nu_c_dot + self.nominal_terms(eta, nu)
+            out = self.law.step(e, nu, base, self._m, self._m_inv, self._frozen)
+            tau, nu_c, eta_tilde, sliding, lam = out.tau, g.nu_c, g.eta_tilde, out.sliding, out.lam
+        alloc = allocate(tau, eta, nu, self.model, self.gains.allocation.speed_floor_m_s)
         saturated = np.array(alloc.saturated, dtype=np.float64)
         rate_limited = self.servos.step(alloc.command)
         if self.gains.guidance.anti_windup:
@@ -154,11 +187,11 @@ class Controller:
                         self._frozen[_CHANNEL_ROW[channel]] = 1.0
         return ControlOutput(
             command=alloc.command,
-            tau=out.tau,
-            nu_c=g.nu_c,
-            eta_tilde=g.eta_tilde,
-            sliding=out.sliding,
-            lam=out.lam,
+            tau=tau,
+            nu_c=nu_c,
+            eta_tilde=eta_tilde,
+            sliding=sliding,
+            lam=lam,
             actuators=np.array([alloc.thrust_N, alloc.rudder_rad, alloc.dx_g_m, alloc.dy_g_m]),
             saturated=saturated,
         )

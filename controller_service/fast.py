@@ -26,6 +26,7 @@ from controller_service.config import METHODS, Gains
 from controller_service.controller import N_OUT, Controller, ControlOutput, output_from_row
 from controller_service.guidance import authority
 from controller_service.parameters import needs_rebuild
+from controller_service.remus import integral_bound
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
@@ -45,9 +46,15 @@ C_B_PHI = 101  # baseline boundary layer (0: sign(S))
 C_QMAX, C_ALPHA_TH, C_ALPHA_PSI_U2, C_AW_RATE, C_GLIDE = 102, 103, 104, 105, 106
 C_SV_SCALE, C_SV_GAIN, C_SV_REACH = 107, 110, 113  # 3 slots each: rudder, shifter, roll
 C_JERK_TH, C_JERK_PSI_U2 = 116, 117
-N_CFG = 118
+# The REMUS-class autopilot (controller_service.remus): its gains, and the clamps of its six
+# integrals (remus.INTEGRALS order) as bounds on the integral itself.
+C_RM_KX, C_RM_KIX, C_RM_XCMAX, C_RM_KU, C_RM_KIU = 118, 119, 120, 121, 122
+C_RM_DELTA, C_RM_KY, C_RM_KPSI, C_RM_KR, C_RM_KIPSI = 123, 124, 125, 126, 127
+C_RM_KZ, C_RM_KIZ, C_RM_KTH, C_RM_KQ, C_RM_KITH = 128, 129, 130, 131, 132
+C_RM_KPHI, C_RM_KP, C_RM_ILIM = 133, 134, 135  # C_RM_ILIM: 6 slots
+N_CFG = 141
 
-M_AFT, M_1, M_2, M_3 = 0, 1, 2, 3
+M_AFT, M_1, M_2, M_3, M_REMUS = 0, 1, 2, 3, 4
 
 # Outer-loop state: integral (6), previous nu_c (6), filtered nu_c_dot (6), started (1), the
 # rate-limited theta_c (1), and the servo model's positions (3: rudder, shifter, roll masses).
@@ -104,6 +111,23 @@ def pack_config(method: str, gains: Gains, model: VehicleParams, dt: float) -> F
         cfg[C_L_A : C_L_A + 6] = m3.l1
         cfg[C_B_EPS], cfg[C_B_LS], cfg[C_B_SCALE] = m3.eps_s, m3.l_s, float(m3.scale_by_mass)
         cfg[C_B_PHI] = m3.boundary_layer
+    elif method == "remus":
+        rm = gains.remus
+        cfg[C_RM_KX], cfg[C_RM_KIX], cfg[C_RM_XCMAX] = rm.k_x, rm.k_ix, rm.along_max_m_s
+        cfg[C_RM_KU], cfg[C_RM_KIU] = rm.k_u, rm.k_iu
+        cfg[C_RM_DELTA], cfg[C_RM_KY] = rm.lookahead_m, rm.k_y
+        cfg[C_RM_KPSI], cfg[C_RM_KR], cfg[C_RM_KIPSI] = rm.k_psi, rm.k_r, rm.k_ipsi
+        cfg[C_RM_KZ], cfg[C_RM_KIZ] = rm.k_z, rm.k_iz
+        cfg[C_RM_KTH], cfg[C_RM_KQ], cfg[C_RM_KITH] = rm.k_theta, rm.k_q, rm.k_itheta
+        cfg[C_RM_KPHI], cfg[C_RM_KP] = rm.k_phi, rm.k_p
+        cfg[C_RM_ILIM : C_RM_ILIM + 6] = [
+            integral_bound(rm.along_int_max_m_s, rm.k_ix),
+            integral_bound(rm.surge_int_max_m_s2, rm.k_iu),
+            integral_bound(rm.cross_int_max_m, rm.k_y),
+            integral_bound(rm.heading_int_max_rad_s2, rm.k_ipsi),
+            integral_bound(rm.depth_int_max, rm.k_iz),
+            integral_bound(rm.pitch_int_max_rad_s2, rm.k_itheta),
+        ]
     cfg[C_W], cfg[C_XGMAX], cfg[C_YGMAX] = (
         model.rigid_body.weight_N,
         model.x_g_max_m,
@@ -318,31 +342,88 @@ def _allocate(
 
 
 @_jit
-def controller_step(
-    method: int,
-    eta: FloatArray,
-    nu: FloatArray,
-    eta_d: FloatArray,
-    eta_d_dot: FloatArray,
-    p_ddot: FloatArray,
-    cfg: FloatArray,
-    p: FloatArray,
-    m: FloatArray,
-    m_inv: FloatArray,
-    r_g: FloatArray,
-    outer: FloatArray,
-    frozen: FloatArray,
-    ints: FloatArray,
-    op_a: tuple[Any, ...],
-    op_i: tuple[Any, ...],
-    op_l: tuple[Any, ...],
-    work: FloatArray,
-    out: FloatArray,
-) -> None:
-    """One control period into ``out`` (N_OUT = 39,), laid out as controller.OUT_SLICES:
-    command 4, tau 6, nu_c 6, eta_tilde 6, sliding 6, lam 3, actuators 4, saturated 4."""
+def _remus_integrate(ints: FloatArray, k: int, rate: float, live: bool, cfg: FloatArray) -> float:
+    """Integral k of the REMUS autopilot (remus.RemusAutopilot._integrate)."""
+    if live:
+        lim = cfg[C_RM_ILIM + k]
+        ints[0, k] = _clip(ints[0, k] + rate * cfg[C_DT], -lim, lim)
+    return ints[0, k]
+
+
+@_jit
+def _remus(
+    eta: FloatArray, nu: FloatArray, eta_d: FloatArray, eta_d_dot: FloatArray, cfg: FloatArray,
+    p: FloatArray, m: FloatArray, frozen: FloatArray, ints: FloatArray, tmp: FloatArray,
+    tau: FloatArray, nu_c: FloatArray, eta_tilde: FloatArray,
+) -> None:  # fmt: skip
+    """controller_service.remus.RemusAutopilot.step, compiled; integrals in ints[0, :6]."""
+    vn, ve, vd = eta_d_dot[0], eta_d_dot[1], eta_d_dot[2]
+    chi = eta_d[5] if vn * vn + ve * ve <= 1e-18 else math.atan2(ve, vn)
+    c, s = math.cos(chi), math.sin(chi)
+    dx, dy = eta[0] - eta_d[0], eta[1] - eta_d[1]
+    x_e, y_e = dx * c + dy * s, -dx * s + dy * c
+    live_u, live_r, live_q = frozen[0] == 0.0, frozen[5] == 0.0, frozen[4] == 0.0
+
+    k_x, k_ix, cmax = cfg[C_RM_KX], cfg[C_RM_KIX], cfg[C_RM_XCMAX]
+    i_x = _remus_integrate(ints, 0, x_e, live_u, cfg)
+    corr = _clip(-(k_x * x_e + k_ix * i_x), -cmax, cmax)
+    speed = math.sqrt(vn * vn + ve * ve + vd * vd)
+    u_c = _clip(speed + corr, cfg[C_UMIN], cfg[C_UMAX])
+    e_u = u_c - nu[0]
+    i_u = _remus_integrate(ints, 1, e_u, live_u, cfg)
+    kernels.damping_force(nu, p, tmp)
+    tau_u = m[0, 0] * (cfg[C_RM_KU] * e_u + cfg[C_RM_KIU] * i_u) + tmp[0]
+
+    delta, k_y = cfg[C_RM_DELTA], cfg[C_RM_KY]
+    arg = y_e + k_y * ints[0, 2]
+    psi_d = chi - math.atan(arg / delta)
+    _remus_integrate(ints, 2, delta * y_e / (delta * delta + arg * arg), live_r, cfg)
+    e_psi = _ssa(psi_d - eta[5])
+    k_r = cfg[C_RM_KR]
+    r_raw = cfg[C_RM_KPSI] / k_r * e_psi
+    rmax = cfg[C_RATEMAX]
+    r_c = _clip(r_raw, -rmax, rmax)
+    i_psi = _remus_integrate(ints, 3, e_psi, live_r and r_c == r_raw, cfg)
+    tau_r = m[5, 5] * (k_r * (r_c - nu[5]) + cfg[C_RM_KIPSI] * i_psi)
+
+    e_z = eta[2] - eta_d[2]
+    previous = ints[0, 4]
+    i_z = _remus_integrate(ints, 4, e_z, live_q, cfg)
+    theta_path = -math.atan2(vd, math.sqrt(vn * vn + ve * ve))
+    theta_raw = theta_path + math.atan(cfg[C_RM_KZ] * e_z + cfg[C_RM_KIZ] * i_z)
+    theta_max = cfg[C_THETAMAX]
+    theta_d = _clip(theta_raw, -theta_max, theta_max)
+    if theta_d != theta_raw:
+        ints[0, 4] = previous
+    e_th = theta_d - eta[4]
+    k_q = cfg[C_RM_KQ]
+    q_raw = cfg[C_RM_KTH] / k_q * e_th
+    qmax = cfg[C_QMAX] if cfg[C_QMAX] > 0.0 else rmax
+    q_c = _clip(q_raw, -qmax, qmax)
+    i_th = _remus_integrate(ints, 5, e_th, live_q and q_c == q_raw, cfg)
+    tau_q = m[4, 4] * (k_q * (q_c - nu[4]) + cfg[C_RM_KITH] * i_th)
+
+    tau[0], tau[1], tau[2] = tau_u, 0.0, 0.0
+    tau[3] = m[3, 3] * (-cfg[C_RM_KPHI] * eta[3] - cfg[C_RM_KP] * nu[3])
+    tau[4], tau[5] = tau_q, tau_r
+    nu_c[0], nu_c[1], nu_c[2], nu_c[3], nu_c[4], nu_c[5] = u_c, 0.0, 0.0, 0.0, q_c, r_c
+    eta_tilde[0], eta_tilde[1], eta_tilde[2] = dx, dy, e_z
+    eta_tilde[3], eta_tilde[4], eta_tilde[5] = eta[3], eta[4] - theta_d, -e_psi
+
+
+@_jit
+def _inner(
+    method: int, eta: FloatArray, nu: FloatArray, eta_d: FloatArray, eta_d_dot: FloatArray,
+    p_ddot: FloatArray, cfg: FloatArray, p: FloatArray, m: FloatArray, m_inv: FloatArray,
+    r_g: FloatArray, outer: FloatArray, frozen: FloatArray, ints: FloatArray,
+    op_a: tuple[Any, ...], op_i: tuple[Any, ...], op_l: tuple[Any, ...], work: FloatArray,
+) -> None:  # fmt: skip
+    """The outer loop and the inner law of the four methods of the paper: tau into work[6],
+    sigma or S into work[7], lam into work[9, :3], nu_c and eta_tilde into work[0], work[2]."""
     nu_c, nu_c_dot, eta_tilde = work[0, :6], work[1, :6], work[2, :6]
     _outer(eta, nu, eta_d, eta_d_dot, p_ddot, cfg, outer, nu_c, nu_c_dot, eta_tilde)
+    tau, sliding, shaping = work[6, :6], work[7, :6], work[8, :6]
+    lam = work[9, :3]
 
     e = work[3, :6]
     for i in range(6):
@@ -362,9 +443,6 @@ def controller_step(
     kernels.restoring(eta, r_g, p, tmp)
     base += tmp
 
-    tau, sliding, shaping = work[6, :6], work[7, :6], work[8, :6]
-    lam = work[9, :3]
-    lam[:] = 0.0
     if method == M_AFT:
         d_e = work[10, :6]
         soe_step(e, op_a[0], op_a[1], op_a[2], op_a[3], True, op_a[4], op_a[5], op_a[6],
@@ -461,6 +539,42 @@ def controller_step(
             tmp[:] = extra
         for i in range(6):
             tau[i] = base[i] - tmp[i]
+
+
+@_jit
+def controller_step(
+    method: int,
+    eta: FloatArray,
+    nu: FloatArray,
+    eta_d: FloatArray,
+    eta_d_dot: FloatArray,
+    p_ddot: FloatArray,
+    cfg: FloatArray,
+    p: FloatArray,
+    m: FloatArray,
+    m_inv: FloatArray,
+    r_g: FloatArray,
+    outer: FloatArray,
+    frozen: FloatArray,
+    ints: FloatArray,
+    op_a: tuple[Any, ...],
+    op_i: tuple[Any, ...],
+    op_l: tuple[Any, ...],
+    work: FloatArray,
+    out: FloatArray,
+) -> None:
+    """One control period into ``out`` (N_OUT = 39,), laid out as controller.OUT_SLICES:
+    command 4, tau 6, nu_c 6, eta_tilde 6, sliding 6, lam 3, actuators 4, saturated 4."""
+    nu_c, eta_tilde = work[0, :6], work[2, :6]
+    tau, sliding, lam = work[6, :6], work[7, :6], work[9, :3]
+    lam[:] = 0.0
+    if method == M_REMUS:
+        sliding[:] = 0.0
+        _remus(eta, nu, eta_d, eta_d_dot, cfg, p, m, frozen, ints, work[5, :6], tau, nu_c,
+               eta_tilde)  # fmt: skip
+    else:
+        _inner(method, eta, nu, eta_d, eta_d_dot, p_ddot, cfg, p, m, m_inv, r_g, outer,
+               frozen, ints, op_a, op_i, op_l, work)  # fmt: skip
 
     command, act, sat = out[0:4], out[31:35], out[35:39]
     _allocate(tau, eta, nu, p, cfg, command, act, sat)

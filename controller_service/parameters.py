@@ -10,7 +10,7 @@ Naming: ``<SECTION>_<KEY>[_<ELEMENT>]``, upper case, ``[A-Z0-9_]``, at most 16 c
 (MAVLink's ``param_id`` is char[16]).
 
 - SECTION: kinematic KIN, fontsm FNT, reaching RCH, adaptive ADP, guidance GDN,
-  allocation ALC, method1 M1, method2 M2, method3 M3.
+  allocation ALC, method1 M1, method2 M2, method3 M3, remus RMS.
 - KEY: a short abbreviation of the field (``kappa_eta`` KETA, ``dead_zone`` DZONE,
   ``u_max_m_s`` UMAX, ...); the paper's symbols stay as they are (``alpha`` ALPHA, ``X1``).
 - ELEMENT, for vectors: the DOF of a 6-vector in the coordinates it acts in, X Y Z PHI THETA
@@ -68,6 +68,7 @@ SECTION_PREFIX = {
     "method1": "M1",
     "method2": "M2",
     "method3": "M3",
+    "remus": "RMS",
 }
 ETA_DOF = ("X", "Y", "Z", "PHI", "THETA", "PSI")
 NU_DOF = ("U", "V", "W", "P", "Q", "R")
@@ -203,6 +204,31 @@ _FIELDS: dict[tuple[str, str], _Field] = {
         "BLAYER", _HI_WIDTH, "boundary layer phi: sat(S/phi) for sign(S), 0 off"
     ),
     ("method3", "scale_by_mass"): _Field("MSCALE", _BOOL, "terms times M (0/1)"),
+    ("remus", "k_x"): _Field("KX", _HI_OUTER, "along-track P on u_c [1/s]"),
+    ("remus", "k_ix"): _Field("KIX", _HI_OUTER, "along-track I on u_c [1/s^2]"),
+    ("remus", "along_max_m_s"): _Field("XCMAX", _HI_SPEED, "bound on the along-track PI [m/s]"),
+    ("remus", "along_int_max_m_s"): _Field("XIMAX", _HI_SPEED, "bound on its I term [m/s]"),
+    ("remus", "k_u"): _Field("KU", _HI_GAIN, "surge P [1/s]"),
+    ("remus", "k_iu"): _Field("KIU", _HI_GAIN, "surge I [1/s^2]"),
+    ("remus", "surge_int_max_m_s2"): _Field("UIMAX", _HI_SMALL, "bound on surge I [m/s^2]"),
+    ("remus", "lookahead_m"): _Field("DELTA", _HI_WIDTH, "ILOS look-ahead Delta [m]"),
+    ("remus", "k_y"): _Field("KY", _HI_SMALL, "ILOS integral gain kappa, 0 plain LOS"),
+    ("remus", "cross_int_max_m"): _Field("YIMAX", _HI_WIDTH, "bound on kappa y_int [m]"),
+    ("remus", "k_psi"): _Field("KPSI", _HI_GAIN, "heading P [1/s^2]"),
+    ("remus", "k_r"): _Field("KR", _HI_GAIN, "yaw-rate damping [1/s]"),
+    ("remus", "k_ipsi"): _Field("KIPSI", _HI_GAIN, "heading I [1/s^3]"),
+    ("remus", "heading_int_max_rad_s2"): _Field(
+        "PSIIMAX", _HI_SMALL, "bound on heading I [rad/s^2]"
+    ),
+    ("remus", "k_z"): _Field("KZ", _HI_SMALL, "depth P inside the atan [1/m]"),
+    ("remus", "k_iz"): _Field("KIZ", _HI_SMALL, "depth I inside the atan [1/(m s)]"),
+    ("remus", "depth_int_max"): _Field("ZIMAX", _HI_SMALL, "bound on depth I (atan argument)"),
+    ("remus", "k_theta"): _Field("KTH", _HI_GAIN, "pitch P [1/s^2]"),
+    ("remus", "k_q"): _Field("KQ", _HI_GAIN, "pitch-rate damping [1/s]"),
+    ("remus", "k_itheta"): _Field("KITH", _HI_GAIN, "pitch I [1/s^3]"),
+    ("remus", "pitch_int_max_rad_s2"): _Field("THIMAX", _HI_SMALL, "bound on pitch I [rad/s^2]"),
+    ("remus", "k_phi"): _Field("KPHI", _HI_GAIN, "roll P [1/s^2]"),
+    ("remus", "k_p"): _Field("KP", _HI_GAIN, "roll-rate damping [1/s]"),
 }
 
 #: Fields whose change needs a new controller: the compiled kernel and the fractional memory.
