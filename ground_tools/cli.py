@@ -375,8 +375,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--methods",
         nargs="+",
         metavar="M",
-        help="aftfontsmc, method1, method2, method3 (default: all four for Scenario 2, "
-        "aftfontsmc for Scenario 1)",
+        help="aftfontsmc, method1, method2, method3, remus (default: the paper's four for "
+        "Scenario 2, aftfontsmc for Scenario 1; remus is the project's REMUS-class baseline)",
     )
     rep.add_argument("--duration", type=float, default=1000.0, help="seconds (default 1000)")
     rep.add_argument("--dt", type=float, default=0.01, help="control period, s (default 0.01)")
@@ -564,6 +564,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_tune(sub)
 
+    from controller_service.config import METHODS
     from ground_tools.demo import DEFAULT_MISSION
 
     dm = sub.add_parser(
@@ -577,7 +578,7 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--mission", type=Path, default=DEFAULT_MISSION, metavar="FILE",
                     help="mission file (default missions/scenario2.toml)")  # fmt: skip
     dm.add_argument("--method", default="aftfontsmc",
-                    choices=("aftfontsmc", "method1", "method2", "method3"))  # fmt: skip
+                    choices=METHODS)  # fmt: skip
     dm.add_argument("--seed", type=int, default=1, help="seed of eq. 58's random term")
     dm.add_argument("--out", type=Path, default=Path("demo-out"), metavar="DIR",
                     help="logs and metrics go here (default ./demo-out)")  # fmt: skip

@@ -1,4 +1,5 @@
-"""The paper's studies in-process: Scenario 1 (four subcases) and Scenario 2 (four methods).
+"""The paper's studies in-process: Scenario 1 (four subcases) and Scenario 2 (four methods, and
+the project's REMUS-class baseline on request).
 
 ``auv-ground reproduce`` runs them, prints Table 3 in the paper's layout beside the paper's own
 numbers, and writes the JSON that scripts depend on (SI units).
@@ -18,7 +19,7 @@ import numpy as np
 
 from auv_core.params import VehicleParams
 from auv_core.trajectories import scenario_initial_eta, scenario_reference
-from controller_service.config import METHODS, Gains
+from controller_service.config import METHODS, PAPER_METHODS, Gains
 from controller_service.fast import make_controller
 from controller_service.telemetry import Tap, actuator_limits, make_tap
 from ground_tools.closed_loop import RunRecord, run_closed_loop
@@ -58,6 +59,8 @@ PAPER_TABLE3: dict[str, dict[str, dict[str, float]]] = {
 #: Convergence times the paper reports for Scenario 2 (Section 4.2).
 PAPER_SLIDING_S = {"aftfontsmc": {"u": 14.92, "r": 8.95}, "method1": {"r": 17.88},
                    "method2": {"r": 23.53}, "method3": {"r": 26.72}}  # fmt: skip
+#: Methods with no sliding variable (their rows are zero): the report prints none.
+NO_SLIDING = ("remus",)
 
 
 @dataclass(frozen=True)
@@ -243,12 +246,16 @@ def format_report(doc: dict[str, Any]) -> str:
                 parts = []
                 for metric in ("mae", "mse"):
                     ours = 1.0 - by["aftfontsmc"][metric]["total"] / r[metric]["total"]
-                    cut = 1.0 - (
-                        PAPER_TABLE3["aftfontsmc"][metric]["total"]
-                        / PAPER_TABLE3[m][metric]["total"]
-                    )
-                    parts.append(f"{metric.upper()} {100 * ours:+6.1f}% [{100 * cut:+5.1f}%]")
-                lines.append(f"  vs {m:<9} " + "   ".join(parts))
+                    if m in PAPER_TABLE3:
+                        cut = 1.0 - (
+                            PAPER_TABLE3["aftfontsmc"][metric]["total"]
+                            / PAPER_TABLE3[m][metric]["total"]
+                        )
+                        paper = f"[{100 * cut:+5.1f}%]"
+                    else:  # not in the paper (the REMUS-class baseline)
+                        paper = " " * 9
+                    parts.append(f"{metric.upper()} {100 * ours:+6.1f}% {paper}")
+                lines.append((f"  vs {m:<9} " + "   ".join(parts)).rstrip())
     else:
         lines += ["", f"{'subcase':<9}{'MAE total':>11}{'MSE total':>11}{'settling (s)':>14}"
                   f"{'final err (m)':>15}"]  # fmt: skip
@@ -282,6 +289,10 @@ def format_report(doc: dict[str, Any]) -> str:
     for r in runs:
         conv = r["sliding_convergence_s"]
         ref = PAPER_SLIDING_S.get(r["method"], {}) if scenario == 2 else {}
+        sub = f"sub {r['subcase']}" if scenario == 1 else ""
+        if r["method"] in NO_SLIDING:
+            lines.append(f"  {r['method']:<11}{sub:<6}(no sliding variable: PID loops)")
+            continue
         cells = "  ".join(
             f"S_{k} {conv[k]:7.2f}" + (f" [{ref[k]:.2f}]" if k in ref else "") for k in SLIDING
         )
@@ -326,7 +337,7 @@ def reproduce(
 ) -> dict[str, Any]:
     """The ``auv-ground reproduce`` command: run, print, write."""
     if methods is None:
-        methods = METHODS if scenario == 2 else ("aftfontsmc",)
+        methods = PAPER_METHODS if scenario == 2 else ("aftfontsmc",)
     for m in methods:
         if m not in METHODS:
             raise ValueError(f"unknown method {m!r}; choose from {', '.join(METHODS)}")

@@ -89,13 +89,28 @@ OWN: dict[str, tuple[Knob, ...]] = {
     "method2": (*_vec("M2_L2", "l2", 0.1, 10.0), *_vec("M2_L3", "l3", 0.1, 10.0),
                 *_smoothing("M2")),
     "method3": (*_vec("M3_L1", "l1", 0.1, 10.0), *_smoothing("M3")),
+    # Its own guidance (ILOS, the depth loop) replaces SHARED's outer loop: the loops' gains as
+    # factors, P and D together per loop (their ratio is the rate loop's bandwidth) and the I
+    # gains on their own.
+    "remus": (Knob("rms_surge", ("RMS_KU", "RMS_KX"), 0.2, 5.0),
+              Knob("rms_lookahead", ("RMS_DELTA",), 0.5, 2.0),
+              Knob("rms_ilos", ("RMS_KY",), 0.1, 10.0),
+              Knob("rms_heading", ("RMS_KPSI", "RMS_KR"), 0.2, 5.0),
+              Knob("rms_depth", ("RMS_KZ",), 0.2, 5.0),
+              Knob("rms_pitch", ("RMS_KTH", "RMS_KQ"), 0.2, 5.0),
+              Knob("rms_roll", ("RMS_KPHI", "RMS_KP"), 0.2, 5.0),
+              Knob("rms_integral", ("RMS_KIX", "RMS_KIU", "RMS_KIPSI", "RMS_KIZ", "RMS_KITH"),
+                   0.1, 10.0)),
 }  # fmt: skip
+#: Methods that fly their own guidance: SHARED (the outer loop of the paper's methods) does
+#: nothing for them, so their space is their own.
+OWN_GUIDANCE = ("remus",)
 
 
 def space(method: str) -> tuple[Knob, ...]:
     if method not in OWN:
         raise ValueError(f"no search space for method {method!r}; known: {', '.join(OWN)}")
-    return SHARED + OWN[method]
+    return OWN[method] if method in OWN_GUIDANCE else SHARED + OWN[method]
 
 
 def objective(records: list[dict[str, Any]]) -> dict[str, float]:
@@ -299,7 +314,7 @@ def register(sub: Any) -> None:
         description=(__doc__ or "").split("\n\n", 1)[-1].replace("**", "").replace(":data:", ""),
         formatter_class=argparse.RawTextHelpFormatter,
     )
-    p.add_argument("method", help="aftfontsmc, method1, method2 or method3")
+    p.add_argument("method", help="aftfontsmc, method1, method2, method3 or remus")
     p.add_argument("--budget", type=int, default=30, metavar="N", help="trials (default 30)")
     p.add_argument(
         "--train",

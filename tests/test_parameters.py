@@ -63,7 +63,7 @@ def test_every_gains_leaf_is_one_parameter() -> None:
     covered = Counter((p.section, p.field, p.index) for p in PARAMS)
     assert set(covered) == set(_leaves(GAINS))
     assert max(covered.values()) == 1
-    assert len(IDS) == 138
+    assert len(IDS) == 161  # 138 for the paper's methods, 23 for the REMUS-class baseline
 
 
 @pytest.mark.parametrize(
@@ -76,6 +76,8 @@ def test_every_gains_leaf_is_one_parameter() -> None:
         ("M2_GAMMA1", ("method2", "gamma1", None)),
         ("M3_BLAYER", ("method3", "boundary_layer", None)),
         ("GDN_MODE", ("guidance", "mode", None)),
+        ("RMS_KPSI", ("remus", "k_psi", None)),
+        ("RMS_DELTA", ("remus", "lookahead_m", None)),
     ],
 )
 def test_naming_scheme(pid: str, path: tuple[str, str, int | None]) -> None:

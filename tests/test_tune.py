@@ -88,8 +88,14 @@ def _shipped() -> ParamTable:
 def test_every_method_has_a_space_and_an_unknown_one_is_refused() -> None:
     for method in METHODS:
         knobs = tune.space(method)
-        assert knobs[: len(tune.SHARED)] == tune.SHARED  # the outer loop is common to all
-        assert len(knobs) > len(tune.SHARED)  # and each method has gains of its own
+        if method in tune.OWN_GUIDANCE:  # flies its own guidance: SHARED would do nothing
+            assert knobs == tune.OWN[method]
+            assert not {pid for k in tune.SHARED for pid in k.ids} & {
+                p for k in knobs for p in k.ids
+            }
+        else:
+            assert knobs[: len(tune.SHARED)] == tune.SHARED  # the outer loop is common to all
+            assert len(knobs) > len(tune.SHARED)  # and each method has gains of its own
         names = [k.name for k in knobs]
         assert len(set(names)) == len(names)
         ids = [pid for k in knobs for pid in k.ids]
