@@ -118,3 +118,24 @@ def test_fixed_time_travel_times_against_closed_forms() -> None:
     # ... and within the paper's eq. 39 bound, which is negative (void) for Table 1.
     assert t_big <= paper_bound_eq39(1.5, 3.0, 3, 5, 11, 3)
     assert paper_bound_eq39(1.5, 3.0, 5, 3, 11, 3) < 0
+
+
+def test_the_report_takes_a_method_the_paper_does_not_have() -> None:
+    """remus has no Table 3 column, no reduction bracket and no sliding variable."""
+    from auv_core.params import load_vehicle_params
+    from controller_service.config import PAPER_METHODS, load_gains
+    from controller_service.nominal import load_nominal_model
+    from ground_tools.studies import PAPER_TABLE3, StudySpec, format_report, run_study
+
+    assert set(PAPER_TABLE3) == set(PAPER_METHODS) and "remus" not in PAPER_METHODS
+    spec = StudySpec(scenario=2, methods=("aftfontsmc", "remus"), duration_s=5.0, dt_s=0.01,
+                     seed=1)  # fmt: skip
+    doc = run_study(spec, plant_params=load_vehicle_params(), gains=load_gains(),
+                    model=load_nominal_model())  # fmt: skip
+    text = format_report(doc)
+    lines = text.splitlines()
+    vs = [line for line in lines if line.startswith("  vs remus")]
+    assert len(vs) == 1 and "[" not in vs[0]  # our reduction, no paper bracket
+    assert any(line.startswith("  remus") and "no sliding variable" in line for line in lines)
+    mae = next(line for line in lines if line.startswith("MAE(total)"))
+    assert mae.split("|")[1].split() == ["13.06"]  # the paper's column has aftfontsmc only
