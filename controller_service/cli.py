@@ -42,7 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the simulator's (vehicle's) link (default 127.0.0.1:14560)")  # fmt: skip
     p.add_argument("--ground", default="127.0.0.1:14550", metavar="HOST:PORT",
                    help="listen for ground tools here (default 127.0.0.1:14550)")  # fmt: skip
-    p.add_argument("--method", default="aftfontsmc", choices=METHODS, help="inner-loop law")
+    p.add_argument("--method", default="aftfontsmc", choices=METHODS,
+                   help="inner-loop law (remus: the REMUS-class PID baseline)")  # fmt: skip
     p.add_argument("--sysid", type=int, default=1, metavar="N",
                    help="MAVLink system id, 1-254 (default 1; one per vehicle)")  # fmt: skip
     p.add_argument("--gains", type=Path, metavar="FILE",
