@@ -3,9 +3,10 @@
 Every law sees the velocity error e = nu - nu_c (6,) and the nominal-model terms
 ``base = M nu_c_dot + C(nu) nu + D(nu) nu + g(eta)`` and returns the generalized force tau (6,)
 and its sliding variable (6,). Rows v and w of e are zero (no actuator there), so their sliding
-variables stay zero. ``frozen`` marks the rows whose actuator saturated on the previous period:
-the laws stop integrating those rows' errors (anti-windup), which is what kept the rudder from
-being held hard over after the error changed sign in the design prototype.
+variables stay zero. ``frozen`` marks the rows whose actuator saturated on the previous period
+(or, with ``guidance.anti_windup_rate``, ran at its rate limit): the laws stop integrating
+those rows' errors (anti-windup), which is what kept the rudder from being held hard over
+after the error changed sign in the design prototype.
 """
 
 from __future__ import annotations
