@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from controller_service.config import load_gains
+from controller_service.parameters import IDS
 from ground_tools.run import free_udp_port
 
 BIN = Path(sys.executable).parent
@@ -54,7 +55,7 @@ def test_get_set_and_the_list(vehicle) -> None:  # type: ignore[no-untyped-def]
     assert load_gains(saved).reaching.z1 == 4.25  # kept in the --save-gains overlay
     listed = _ground("param", "list", "--connect", address)
     rows = [line.split() for line in listed.stdout.splitlines()]
-    assert listed.returncode == 0 and len(rows) == 138
+    assert listed.returncode == 0 and len(rows) == len(IDS)  # every parameter of the table
     assert rows[[r[0] for r in rows].index("RCH_Z1")][:2] == ["RCH_Z1", "4.25"]
 
 
