@@ -317,6 +317,10 @@ def _follow(f: Flight) -> None:
     for text in session.texts:
         if f.t_start is None and text.startswith("mission clock started at t ="):
             f.t_start = float(text.split("=", 1)[1].split()[0].rstrip(","))
+        # The event is said at once; MISSION_CURRENT streams at 1 Hz of wall time, hundreds of
+        # simulated seconds apart in lockstep, so waiting for it alone can outlast the run.
+        if text.startswith("mission complete"):
+            f.complete = True
     f.reached_said = [int(text.split()[2].rstrip(",")) for text in session.texts
                       if text.startswith("reached item ")]  # fmt: skip
     f.pair.check_alive()
@@ -364,7 +368,9 @@ def flights(
     root = tmp_path_factory.mktemp("flown")
     specs = []
     for m in missions:
-        duration = (1.0 + LATE_FRACTION) * m.plan.duration_s + LATE_S + 120.0
+        # The pair is stopped as soon as the flight completes: a long run costs nothing, and
+        # the telemetry that says so arrives a wall-time period, many simulated seconds, late.
+        duration = (1.0 + LATE_FRACTION) * m.plan.duration_s + LATE_S + 600.0
         specs.append(PairSpec(root / m.name, sim_args=(
             "--scenario", "2", "--seed", "1", "--initial-state", INITIAL_ETA,
             "--duration", f"{duration:.0f}"), prepare=_ready(m)))  # fmt: skip
