@@ -28,14 +28,16 @@ current item) when it is within the item's acceptance radius, or once it is past
 through the waypoint normal to the bisector of its legs (it missed the sphere:
 :meth:`MissionPlan.passed`); the STATUSTEXT gives its distance from the waypoint then.
 Items are reached in order, several in one state if need be. The reference runs on its own
-time law meanwhile; the mission is complete once the vehicle has reached its last item and
-the reference has finished (any dwell there included). A vehicle that lags never completes
+time law meanwhile, on a leash (:class:`Leash`): it slows, and waits, when the vehicle falls
+more than ``free_m`` behind it. The mission is complete once the vehicle has reached its last
+item and the reference has finished (any dwell there included). A vehicle that lags never completes
 early: the reference waits at the last point, the vehicle comes round to it.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 from enum import IntEnum
 
 import numpy as np
@@ -70,17 +72,68 @@ class Mode(IntEnum):
     MISSION = 2
 
 
-class _Shifted:
-    """A reference started at ``t0`` of simulation time, ``tau0`` into its own time."""
+@dataclass(frozen=True)
+class Leash:
+    """How far a mission's reference may run ahead of the vehicle before it waits.
 
-    def __init__(self, ref: Reference, t0: float, tau0: float) -> None:
-        self.ref, self.t0, self.tau0 = ref, t0, tau0
+    A mission's reference is a time law; a vehicle that falls behind it (from rest at the
+    start, against a current, at a leg speed near GDN_UMAX where the guidance has nothing
+    left to catch up with) would otherwise follow a point metres ahead of it, and round a
+    corner that point's chord cuts inside the turn. So the mission clock is governed by the
+    along-track lag (the vehicle's distance behind the reference, along its direction of
+    travel), as ArduPilot's waypoint leash and the virtual target of path-following laws
+    do: at full pace up to ``free_m``, slowing linearly to a stop at ``stop_m``, its pace
+    changing by at most ``pace_rate_per_s`` so that the reference's velocity stays
+    continuous. Measured (tests/test_missions_flown.py, long_legs at 1.5 m/s from rest): a
+    9 m lag at the first corner without it, cross-track 0.98 m RMS on the next leg.
+    """
+
+    free_m: float = 2.0
+    stop_m: float = 8.0
+    pace_rate_per_s: float = 0.2
+
+    def pace(self, lag_m: float) -> float:
+        """The pace (0 to 1) the clock heads for at an along-track lag of ``lag_m``."""
+        return min(max((self.stop_m - lag_m) / (self.stop_m - self.free_m), 0.0), 1.0)
+
+
+MISSION_LEASH = Leash()
+
+
+class _Clocked:
+    """A reference started at ``t0`` of simulation time, ``tau0`` into its own time, whose
+    clock runs at ``pace`` (1 unless a :class:`Leash` governs it): ``advance`` moves it on
+    once per state; ``sample`` scales the derivatives by the pace, as the chain rule says."""
+
+    def __init__(self, ref: Reference, t0: float, tau0: float, leash: Leash | None = None) -> None:
+        self.ref, self.leash = ref, leash
+        self._t, self._tau, self.pace = t0, tau0, 1.0
 
     def tau(self, t: float) -> float:
-        return self.tau0 + t - self.t0
+        """The reference's time at ``t`` (on from the last state at the present pace)."""
+        return self._tau + self.pace * (t - self._t)
+
+    def advance(self, t: float, eta: FloatArray) -> None:
+        dt = t - self._t
+        if self.leash is None or dt <= 0.0:  # free-running; or the same state again, or older
+            return
+        self._tau, self._t = self._tau + self.pace * dt, t
+        s = self.ref.sample(self._tau)
+        v = s.eta_d_dot[:3]
+        speed = float(np.linalg.norm(v))
+        target = 1.0  # standing still (a dwell), the reference waits anyway
+        if speed > 1e-6:
+            lag = float(np.dot(s.eta_d[:3] - np.asarray(eta[:3], dtype=np.float64), v)) / speed
+            target = self.leash.pace(lag)
+        step = self.leash.pace_rate_per_s * dt
+        self.pace = min(max(target, self.pace - step), self.pace + step)
 
     def sample(self, t: float) -> ReferenceSample:
-        return self.ref.sample(self.tau(t))
+        s = self.ref.sample(self.tau(t))
+        if self.pace == 1.0:
+            return s
+        return ReferenceSample(eta_d=s.eta_d, eta_d_dot=s.eta_d_dot * self.pace,
+                               p_ddot=s.p_ddot * self.pace**2)  # fmt: skip
 
 
 class Autopilot:
@@ -108,7 +161,7 @@ class Autopilot:
         self._plan: MissionPlan | None = None
         self._run: MissionPlan | None = None  # the plan being followed (may start with a transit)
         self._plan_error: str | None = "no mission"
-        self._active: _Shifted | None = None
+        self._active: _Clocked | None = None
         self._pending = False  # start the mode's reference at the next state
         self._next_point = 0
         self._last_item: int | None = None  # MISSION_START's last item, if not the end
@@ -295,6 +348,7 @@ class Autopilot:
         active = self._active
         if active is None:
             return None
+        active.advance(t, eta)
         if self.mode == Mode.MISSION and self._run is not None and self.scenario is None:
             self._progress(active.tau(t), eta)
             if self.complete:
@@ -304,7 +358,7 @@ class Autopilot:
                 return self._start(t, eta).sample(t)
         return active.sample(t)
 
-    def _start(self, t: float, eta: FloatArray) -> _Shifted:
+    def _start(self, t: float, eta: FloatArray) -> _Clocked:
         self.fresh = True
         if self.mode == Mode.MISSION and self._mission_ready() is not None:
             self._say(f"nothing to follow ({self._mission_ready()}): holding", WARNING)
@@ -312,9 +366,9 @@ class Autopilot:
         if self.mode == Mode.HOLD:
             orbit = Orbit((float(eta[0]), float(eta[1]), float(eta[2])), float(eta[5]),
                           self.hold_radius_m, self.hold_speed_m_s)  # fmt: skip
-            self._active = _Shifted(orbit, t, 0.0)
+            self._active = _Clocked(orbit, t, 0.0)
         elif self.scenario is not None:
-            self._active = _Shifted(self.scenario, t, 0.0)
+            self._active = _Clocked(self.scenario, t, 0.0)
             self._say(f"mission clock started at t = {t:.3f} s (scenario)")
         else:
             plan = self._plan
@@ -335,7 +389,7 @@ class Autopilot:
                     self._say(f"no transit ({exc}): starting on the path", WARNING)
             self._run = plan
             self._next_point = sum(1 for s in plan.seqs if s < self.current)
-            self._active = _Shifted(plan, t, tau0)
+            self._active = _Clocked(plan, t, tau0, MISSION_LEASH)
             self._say(f"mission clock started at t = {t:.3f} s, item {self.current}")
         return self._active
 

@@ -16,6 +16,7 @@ from controller_service.autopilot import (
     ACTIVE,
     COMPLETE,
     DENIED,
+    MISSION_LEASH,
     NO_MISSION,
     NOT_STARTED,
     Autopilot,
@@ -433,8 +434,40 @@ def test_items_are_reached_in_order_and_the_mission_waits_for_the_vehicle() -> N
     texts = [x for _, x in ap.events if x.startswith("reached")]
     assert texts[1:] == ["reached item 1, 25.2 m off (passed it, outside its 1 m)",
                          "reached item 2, 5.8 m off (passed it, outside its 1 m)"]  # fmt: skip
-    for t in np.arange(2.0, 120.0, 1.0):  # the reference ends at 60 s; the vehicle lags
-        ap.step(float(t), np.array([50.0, 3.0, 5.0, 0.0, 0.0, 0.0]))
+    for t in np.arange(2.0, 120.0, 1.0):  # the reference would end at 60 s; the vehicle lags
+        ref = ap.step(float(t), np.array([50.0, 3.0, 5.0, 0.0, 0.0, 0.0]))
     assert not ap.complete and ap.mode == Mode.MISSION and ap.current == 3
+    # On its leash, the reference has stopped stop_m ahead of the vehicle, short of the end.
+    assert ref is not None
+    assert ref.eta_d[0] == pytest.approx(50.0 + MISSION_LEASH.stop_m, abs=0.1)
+    assert np.abs(ref.eta_d_dot).max() < 1e-3  # waiting, all but stopped
     ap.step(121.0, np.array([60.5, 3.0, 5.0, 0.0, 0.0, 0.0]))  # comes round past the last
-    assert ap.reached == [0, 1, 2, 3] and ap.mode == Mode.HOLD and ap.mission_state == COMPLETE
+    assert ap.reached == [0, 1, 2, 3] and not ap.complete  # the reference is still to finish
+    t = 121.0
+    while not ap.complete and t < 150.0:  # it picks up pace (0.2 /s) and runs out its 2 m
+        t += 0.5
+        ap.step(t, np.array([60.5, 3.0, 5.0, 0.0, 0.0, 0.0]))
+    assert ap.mode == Mode.HOLD and ap.mission_state == COMPLETE and t < 130.0, t
+
+
+def test_the_leash_slows_the_reference_by_the_lag_and_keeps_its_velocity_continuous() -> None:
+    """A vehicle 5 m behind (halfway from free_m to stop_m) gets a reference at half pace,
+    reached at the pace rate, velocity scaled with it; one back on the reference, full pace."""
+    leash = MISSION_LEASH
+    assert leash.pace(leash.free_m) == 1.0 and leash.pace(leash.stop_m) == 0.0
+    assert leash.pace(0.5 * (leash.free_m + leash.stop_m)) == pytest.approx(0.5)
+    assert leash.pace(-10.0) == 1.0 and leash.pace(100.0) == 0.0
+    items = [wp(0, 0, 0, 5), wp(1, 200, 0, 5)]
+    ap = _started(items)
+    ap.step(0.0, np.array([0.0, 0.0, 5.0, 0.0, 0.0, 0.0]))
+    half = 0.5 * (leash.free_m + leash.stop_m)
+    dt, x_ref, speeds = 0.01, 0.0, []
+    for k in range(1, 4000):  # the vehicle kept 5 m behind where the reference was
+        ref = ap.step(k * dt, np.array([x_ref - half, 0.0, 5.0, 0.0, 0.0, 0.0]))
+        assert ref is not None
+        x_ref = float(ref.eta_d[0])
+        speeds.append(float(ref.eta_d_dot[0]))
+    assert speeds[0] == pytest.approx(1.0, abs=0.01)  # the default speed, its pace just easing
+    steps = np.abs(np.diff(speeds))
+    assert steps.max() <= leash.pace_rate_per_s * dt * 1.0 + 1e-9  # 1 m/s: no jump in velocity
+    assert speeds[-1] == pytest.approx(0.5 * speeds[0], rel=0.02)

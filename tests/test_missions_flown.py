@@ -332,15 +332,7 @@ def _follow(f: Flight) -> None:
 
 # The missions, and what each measured when it missed a bound (issue 12's report).
 SLOW: set[str] = set()
-XFAIL = {
-    "long_legs": (
-        "issue 12, measured: leg 2-3 (the 300 m leg east at 8 m after the first 90 deg turn, "
-        "1.5 m/s) cross-track 0.984 m RMS (mean +0.251 m to starboard) >= 0.5; legs 1-2 and "
-        "3-4 0.064 and 0.325 m. At 1.5 m/s, GDN_UMAX, the vehicle lags the reference by 9 m "
-        "at the corner and cannot catch up; following the reference round the turn it cuts "
-        "inside, 5.3 m off the line 15 m after the waypoint, back within 0.1 m 40 m later"
-    ),
-}
+XFAIL: dict[str, str] = {}
 NAMES = ["depth_step", "steep_dive_climb", "long_legs", "tight_turns", "lawnmower"]
 
 
