@@ -27,6 +27,11 @@ _SIGN_OK = {
 }
 
 
+def sign_ok(sign: str, x: float) -> bool:
+    """Whether ``x`` meets the sign constraint ``sign`` (one of NEG, POS, ... ANY)."""
+    return bool(_SIGN_OK[sign](x))
+
+
 class ConfigError(ValueError):
     """A configuration file is malformed; the message names the file and the key."""
 

@@ -256,7 +256,7 @@ def params_from_dict(data: dict[str, Any], *, source: str = "<memory>") -> Vehic
             if key not in subs:
                 raise ParameterError(f"{source}: unknown table [{top}.{key}]")
     params = VehicleParams(**sections, source=source)
-    _check_physics(params, source)
+    check_physics(params, source)
     return params
 
 
@@ -265,7 +265,8 @@ def _build_section(data: dict[str, Any], table_path: tuple[str, ...], cls: type,
     return build_section(table, ".".join(table_path), cls, src, ParameterError)
 
 
-def _check_physics(p: VehicleParams, src: str) -> None:
+def check_physics(p: VehicleParams, src: str) -> None:
+    """ParameterError if ``p`` is not a physical, statically stable vehicle (``src`` names it)."""
     m = p.mass_matrix
     if not np.allclose(m, m.T, rtol=0.0, atol=1e-12):
         raise ParameterError(f"{src}: mass matrix M = M_RB + M_A is not symmetric")

@@ -25,9 +25,9 @@ import pytest
 
 import controller_service.config as gains_config
 from auv_core.kinematics import eta_dot
-from auv_core.params import load_vehicle_params
+from auv_core.params import ParameterError, load_vehicle_params
 from controller_service.config import load_gains
-from controller_service.nominal import load_nominal_model
+from controller_service.nominal import load_nominal_model, load_perturbation, perturbed
 from ground_tools.studies import StudySpec, run_study
 from ground_tools.sweep import runner
 from ground_tools.sweep.setup import initial_state, parse_factors, parse_start, setup
@@ -256,6 +256,22 @@ def test_setup_applies_a_point_to_the_plant_the_model_and_the_gains() -> None:
     assert parts["gains"].kinematic.kappa_eta == tuple(kappa)
 
 
+def test_a_vehicle_axis_sets_one_element_of_a_vector_and_refuses_an_unstable_vehicle() -> None:
+    """``rigid_body.r_g_m[2]``, the CG's depth (so BG = z_G - z_B), for the plant and the
+    controller's model; a CG above the CB is a point that fails with the reason, not a run."""
+    shipped = load_vehicle_params()
+    z_b = shipped.rigid_body.r_b_m[2]
+    points = _sweep({"vehicle": {"rigid_body.r_g_m[2]": [z_b + 0.03, z_b - 0.01]}}).points
+    parts = setup(points[0])
+    rb = parts["plant_params"].rigid_body
+    assert rb.r_g_m[2] - rb.r_b_m[2] == pytest.approx(0.03)
+    assert rb.r_g_m[:2] == shipped.rigid_body.r_g_m[:2]
+    # The model is the plant with the shipped nominal errors, as for every point.
+    assert parts["model"] == perturbed(parts["plant_params"], load_perturbation())
+    with pytest.raises(ParameterError, match="statically stable"):
+        setup(points[1])
+
+
 def test_keys_are_stable_and_pairs_match_across_methods() -> None:
     points = load_sweep(DATA / "axes.toml").points
     assert [p.key for p in load_sweep(DATA / "axes.toml").points] == [p.key for p in points]
@@ -321,8 +337,12 @@ BAD_SPECS = [
     ({"axes": {"param": {"GDN_UMAX": [1.0, 1e9]}}}, ["axes.param", "GDN_UMAX"]),
     ({"axes": {"vehicle": {"pitch_shifter.nope_m_s": [0.1]}}}, ["axes.vehicle", "nope_m_s"]),
     ({"axes": {"vehicle": {"keel.depth_m": [1.0]}}}, ["axes.vehicle", "keel.depth_m"]),
-    # a vector field cannot take one value of an axis
+    # a vector field cannot take one value of an axis, only an element of it
     ({"axes": {"vehicle": {"rigid_body.r_g_m": [0.01]}}}, ["axes.vehicle", "r_g_m"]),
+    ({"axes": {"vehicle": {"rigid_body.r_g_m[3]": [0.01]}}}, ["axes.vehicle", "no [3]"]),
+    ({"axes": {"vehicle": {"rigid_body.mass_kg[0]": [97.0]}}}, ["axes.vehicle", "mass_kg[0]"]),
+    ({"axes": {"vehicle": {"rigid_body.mass_kg": [-97.0]}}}, ["axes.vehicle.rigid_body.mass_kg",
+                                                            "positive"]),
     ({"sweep": {"duration_s": -100.0}}, ["sweep.duration_s"]),
     ({"sweep": {"dt_s": 0}}, ["sweep.dt_s"]),
     ({"sweep": {"scenario": 3}}, ["sweep.scenario"]),

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from auv_core.params import VehicleParams, load_vehicle_params
+from auv_core.params import VehicleParams, check_physics, load_vehicle_params
 from auv_core.trajectories import scenario_initial_eta, scenario_reference
 from controller_service.config import Gains, load_gains
 from controller_service.nominal import load_perturbation, perturbed
-from ground_tools.sweep.spec import InitialState, Point
+from ground_tools.sweep.spec import InitialState, Point, vehicle_key_parts
 from vehicle_sim import plant
 
 
@@ -35,14 +35,23 @@ def _gains(path: str | None) -> Gains:
 def with_vehicle_overrides(
     params: VehicleParams, overrides: Iterable[tuple[str, float]]
 ) -> VehicleParams:
-    """``params`` with ``section.field`` values replaced (e.g. pitch_shifter.rate_max_m_s)."""
+    """``params`` with ``section.field`` values replaced (e.g. pitch_shifter.rate_max_m_s), or
+    ``section.field[i]`` elements of a vector (e.g. rigid_body.r_g_m[2])."""
     for key, value in overrides:
         section, _, name = key.partition(".")
         sec = getattr(params, section)
-        params = replace(params, **{section: replace(sec, **{name: float(value)})})
-    return (
-        replace(params, source=f"{params.source} with {dict(overrides)}") if overrides else params
-    )
+        field, index = vehicle_key_parts(name)
+        new: Any = float(value)
+        if index is not None:
+            elements = list(getattr(sec, field))
+            elements[index] = new
+            new = tuple(elements)
+        params = replace(params, **{section: replace(sec, **{field: new})})
+    if not overrides:
+        return params
+    params = replace(params, source=f"{params.source} with {dict(overrides)}")
+    check_physics(params, params.source)  # e.g. a CG moved above the CB
+    return params
 
 
 def with_model_factors(model: VehicleParams, factors: Iterable[tuple[str, float]]) -> VehicleParams:

@@ -53,6 +53,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from itertools import product
@@ -313,8 +314,8 @@ def _axis_values(
     if len(set(labels)) != len(labels):
         raise SpecError(f"{src}: axes.initial_state: two starts share a label ({labels})")
     for key, values in _table(axes.get("vehicle", {}), "axes.vehicle", src).items():
-        check_vehicle_key(key, f"{src}: axes.vehicle")
-        out[f"vehicle:{key}"] = [_positive(v, f"axes.vehicle.{key}", src)
+        sign = check_vehicle_key(key, f"{src}: axes.vehicle")
+        out[f"vehicle:{key}"] = [_signed(v, sign, f"axes.vehicle.{key}", src)
                                  for v in _list(values, f"axes.vehicle.{key}", src)]  # fmt: skip
     for key, values in _table(axes.get("param", {}), "axes.param", src).items():
         check_param_id(key, f"{src}: axes.param")
@@ -451,9 +452,12 @@ def _gains(value: Any, src: str, base: Path) -> tuple[str, str]:
     return ("default" if value == "default" else str(path)), _digest(resolved)
 
 
-def check_vehicle_key(key: str, where: str) -> None:
-    """``section.field`` of the vehicle parameters, or a SpecError naming what exists."""
+def check_vehicle_key(key: str, where: str) -> str:
+    """``section.field`` (a number) or ``section.field[i]`` (an element of a vector, e.g.
+    ``rigid_body.r_g_m[2]``, the CG's depth, which sets BG) of the vehicle parameters; its
+    sign constraint (auv_core/config.py), or a SpecError naming what exists."""
     from dataclasses import fields as dc_fields
+    from typing import get_type_hints
 
     from auv_core.params import VehicleParams
 
@@ -462,13 +466,25 @@ def check_vehicle_key(key: str, where: str) -> None:
     if section not in sections:
         raise SpecError(f"{where}: unknown vehicle section {section!r} in {key!r}; known: "
                         f"{', '.join(sections)}")  # fmt: skip
-    from typing import get_type_hints
-
     cls = get_type_hints(VehicleParams)[section]
-    # Only single numbers: a vector (r_g_m) cannot take one value of an axis.
-    names = [f.name for f in dc_fields(cls) if f.metadata.get("kind") == "num"]
-    if name not in names:
-        raise SpecError(f"{where}: {section} has no scalar {name!r}; known: {', '.join(names)}")
+    found = {f.name: f.metadata for f in dc_fields(cls)}
+    elem, index = vehicle_key_parts(name)
+    meta = found.get(elem)
+    if index is None and meta is not None and meta.get("kind") == "num":
+        return str(meta["sign"])
+    if index is not None and meta is not None and meta.get("kind") == "vec":
+        if not 0 <= index < meta["n"]:
+            raise SpecError(f"{where}: {section}.{elem} has {meta['n']} elements, no [{index}]")
+        return str(meta["sign"])
+    known = [n if m.get("kind") == "num" else f"{n}[i]" for n, m in found.items()
+             if m.get("kind") in ("num", "vec")]  # fmt: skip
+    raise SpecError(f"{where}: {section} has no number {name!r}; known: {', '.join(known)}")
+
+
+def vehicle_key_parts(name: str) -> tuple[str, int | None]:
+    """``"r_g_m[2]"`` -> ("r_g_m", 2); ``"mass_kg"`` -> ("mass_kg", None)."""
+    m = re.fullmatch(r"(\w+)\[(\d+)\]", name)
+    return (m.group(1), int(m.group(2))) if m else (name, None)
 
 
 def check_param_id(pid: str, where: str, value: float | None = None) -> None:
@@ -521,6 +537,15 @@ def _positive(v: Any, where: str, src: str) -> float:
     x = _number(v, where, src)
     if x <= 0.0:
         raise SpecError(f"{src}: {where} must be positive, got {v!r}")
+    return x
+
+
+def _signed(v: Any, sign: str, where: str, src: str) -> float:
+    from auv_core.config import sign_ok
+
+    x = _number(v, where, src)
+    if not sign_ok(sign, x):
+        raise SpecError(f"{src}: {where} must be {sign}, got {v!r}")
     return x
 
 
