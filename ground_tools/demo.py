@@ -15,7 +15,6 @@ window is the mission itself: from the state at which the mission started, for i
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import time
@@ -41,6 +40,7 @@ from ground_tools.run import (
     free_udp_port,
     record_from_logs,
     same_core,
+    stop_on_signals,
     stop_process,
     wait_ready,
 )
@@ -199,7 +199,7 @@ def _follow(
 
 def demo_command(spec: DemoSpec) -> int:
     """``auv-ground demo``: run, print the report and where everything is."""
-    signal.signal(signal.SIGTERM, _terminate)
+    stop_on_signals()
     try:
         doc = run_demo(spec)
     except (RunError, LinkError) as exc:
@@ -216,8 +216,3 @@ def demo_command(spec: DemoSpec) -> int:
         files = " ".join(doc["recordings"])
         print(f"rerun recordings: {files}\n  view them: auv-ground inspect {files}")
     return 0
-
-
-def _terminate(signum: int, frame: Any) -> None:
-    del frame
-    raise KeyboardInterrupt(f"signal {signum}")

@@ -289,10 +289,19 @@ def _terminate(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
+def stop_on_signals() -> None:
+    """Ctrl-C (SIGINT) and SIGTERM raise KeyboardInterrupt, so a run stops its children.
+
+    SIGINT explicitly: a job started in the background by a non-interactive shell inherits it
+    ignored, and Python then leaves it so; ``kill -INT`` must still stop the run.
+    """
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, _terminate)
+
+
 def run_command(spec: RunSpec, *, json_path: Path | None, out_dir: Path | None) -> dict[str, Any]:
     """``auv-ground run``: run, print the metrics, write the JSON, keep the logs in --out."""
-    # SIGTERM too stops both children (Ctrl-C already does, through KeyboardInterrupt).
-    signal.signal(signal.SIGTERM, _terminate)
+    stop_on_signals()
     workdir = out_dir if out_dir is not None else Path(tempfile.mkdtemp(prefix="auv-run-"))
     workdir.mkdir(parents=True, exist_ok=True)
     try:
