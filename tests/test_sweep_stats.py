@@ -344,6 +344,26 @@ def test_csv_columns_and_values(tmp_path: Path) -> None:
     assert failed["note"] == ""
 
 
+def test_csv_gives_each_key_of_the_vehicle_param_and_model_axes_a_column(tmp_path: Path) -> None:
+    """A BG sweep must be groupable from the CSV alone: rigid_body.r_g_m[2] is a column."""
+    a = {**_point("aftfontsmc", "a"), "vehicle": {"rigid_body.r_g_m[2]": -0.005},
+         "params": {}, "perturbation": {"mass": 1.1, "bg": 0.9}}  # fmt: skip
+    b = {**_point("aftfontsmc", "b"), "vehicle": {"rigid_body.r_g_m[2]": 0.07},
+         "params": {"KIN_KETA_THETA": 0.25}, "perturbation": {}}  # fmt: skip
+    path = write_csv(tmp_path / "p.csv", [a, b])
+    with path.open(newline="", encoding="utf-8") as f:
+        reader = csv.DictReader(f)
+        rows = list(reader)
+        columns = list(reader.fieldnames or [])
+    keyed = [c for c in columns if ":" in c]
+    assert keyed == ["vehicle:rigid_body.r_g_m[2]", "perturbation:mass", "perturbation:bg",
+                     "params:KIN_KETA_THETA"]  # fmt: skip
+    assert [r["vehicle:rigid_body.r_g_m[2]"] for r in rows] == ["-0.005", "0.07"]
+    assert [r["params:KIN_KETA_THETA"] for r in rows] == ["", "0.25"]
+    assert [r["perturbation:bg"] for r in rows] == ["0.9", ""]
+    assert "vehicle" not in columns and "params" not in columns
+
+
 def test_csv_union_keeps_runner_added_keys(tmp_path: Path) -> None:
     a = _point("aftfontsmc", "a")
     b = _point("aftfontsmc", "b")

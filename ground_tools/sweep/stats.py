@@ -422,11 +422,18 @@ def _axis_cell(value: Any) -> tuple[bool, Any]:
     return False, None
 
 
+_KEYED_AXES = ("vehicle", "params", "perturbation")
+
+
 def _sections(point: Point) -> tuple[dict[str, Any], dict[str, dict[str, Any]], dict[str, Any]]:
     """(axes, metrics per group, outcomes) of one point, as CSV cells."""
     axes: dict[str, Any] = {}
     for name, value in point.items():
         if name in _NOT_AXES:
+            continue
+        if name in _KEYED_AXES and isinstance(value, Mapping):
+            # {key: value} axes (a vehicle field, a parameter id, a model factor): a column each.
+            axes.update({f"{name}:{k}": v for k, v in value.items()})
             continue
         is_axis, cell = _axis_cell(value)
         if is_axis:
@@ -450,13 +457,14 @@ def write_csv(path: str | Path, points: Iterable[Point]) -> Path:
     """One row per point: the scalar axes, then the flattened metrics and the outcome.
 
     Axes are the top-level fields that are str, int, float, bool or None (lists, such as
-    ``initial_state``, space-joined); other nested fields are left out. Metrics follow as
-    ``mae_x .. mae_total, mae_steady_*, mse_*, mse_steady_*, input_total_variation_*,
-    saturation_fraction_*``, then ``final_position_error_m, settling_time_s, settled,
-    verdict`` (the point's ``verdict["verdict"]``) and ``error``. Columns are the union over
-    the points: axes in first-seen order, each metric group's keys in the order above and then
-    any other key the runner added. A cell a point does not have, or whose value is None, is
-    empty. Returns the path written.
+    ``initial_state``, space-joined), and one column ``vehicle:KEY``, ``params:ID`` or
+    ``perturbation:FACTOR`` per key of those tables; other nested fields are left out. Metrics
+    follow as ``mae_x .. mae_total, mae_steady_*, mse_*, mse_steady_*, input_total_variation_*,
+    saturation_fraction_*``, then ``final_position_error_m, settling_time_s, settled, verdict``
+    (the point's ``verdict["verdict"]``) and ``error``. Columns are the union over the points:
+    axes in first-seen order, each metric group's keys in the order above and then any other
+    key the runner added. A cell a point does not have, or whose value is None, is empty.
+    Returns the path written.
     """
     sections = [_sections(p) for p in points]
     axis_cols: dict[str, None] = {}
