@@ -43,7 +43,7 @@ from enum import IntEnum
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from auv_core.link.mission import MissionItem
+from auv_core.mission.items import MissionItem
 from auv_core.trajectories import Reference, ReferenceSample
 from controller_service.mission import (
     NO_LIMITS,

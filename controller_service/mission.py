@@ -48,7 +48,7 @@ from functools import cached_property
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from auv_core.link.mission import MissionItem, Refusal
+from auv_core.mission.items import MissionItem, Refusal
 from auv_core.mission_path import DEFAULT_ACCEPTANCE_M, MissionPath, MissionPathError
 from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample, tangent_attitude

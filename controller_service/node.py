@@ -71,9 +71,10 @@ from auv_core.link.commands import (
     parse_command,
 )
 from auv_core.link.endpoint import Address, Endpoint, Watchdog
-from auv_core.link.mission import MissionItem, MissionServer, Refusal
+from auv_core.link.mission import MissionServer
 from auv_core.link.param_protocol import ParamServer
 from auv_core.link.wpl import MissionFileError, read_wpl, write_wpl
+from auv_core.mission.items import MissionItem, Refusal
 from auv_core.mission_path import MissionPath
 from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot

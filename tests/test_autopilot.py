@@ -8,7 +8,7 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
-from auv_core.link.mission import MissionItem
+from auv_core.mission.items import MissionItem
 from auv_core.params import load_vehicle_params
 from auv_core.trajectories import SCENARIO2_REFERENCE, Reference, scenario_initial_eta
 from controller_service.autopilot import (

@@ -32,9 +32,9 @@ from pymavlink.dialects.v20 import common as mavlink
 from auv_core.link.codec import TextAssembler, heartbeat, statustext_chunks
 from auv_core.link.commands import command_long
 from auv_core.link.endpoint import Endpoint, parse_address
-from auv_core.link.mission import MissionItem
 from auv_core.link.mission_client import clear, download, upload
 from auv_core.link.mission_files import read_mission
+from auv_core.mission.items import MissionItem
 from controller_service.mission import Home
 from ground_tools.run import free_udp_port
 from ground_tools.session import Session

@@ -14,8 +14,12 @@ from auv_core.link.codec import (
     CommandSample,
     StateSample,
     decode_command,
+    decode_mission_item,
+    decode_mission_item_float,
     decode_state,
     encode_command,
+    encode_mission_item,
+    encode_mission_item_float,
     encode_state,
     heartbeat,
     ms_of,
@@ -23,6 +27,14 @@ from auv_core.link.codec import (
     us_of_ms,
 )
 from auv_core.link.endpoint import Endpoint, Watchdog, parse_address
+from auv_core.mission.items import (
+    INT32_MAX,
+    Command,
+    Frame,
+    MissionItem,
+    MissionResult,
+    validate,
+)
 
 
 def _wire(msgs: list) -> list:  # type: ignore[type-arg]
@@ -107,6 +119,60 @@ def test_heartbeat_and_statustext() -> None:
     assert st.severity == 2
     text = st.text.decode() if isinstance(st.text, bytes) else st.text
     assert text == "x" * 50
+
+
+@pytest.mark.parametrize(
+    ("numbers", "prefix"),
+    [(Frame, "MAV_FRAME_"), (Command, "MAV_CMD_"), (MissionResult, "MAV_MISSION_")],
+)
+def test_the_mission_packages_numbers_are_mavlinks(numbers: type, prefix: str) -> None:
+    """auv_core.mission writes the MAVLink numbers it needs without pymavlink: the same ones."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    for member in numbers:
+        assert member == getattr(mavlink, prefix + member.name), member
+
+
+MISSION_ITEMS = [
+    MissionItem(0, 2, 178, 1, 1, 1.0, 1.5, -1.0, 0.0, 0, 0, 0.0),  # a speed, frame MISSION
+    MissionItem(1, 1, 16, 0, 1, 0.0, 2.5, 0.0, math.nan, 15_000, -22_500, 4.25),  # local
+    MissionItem(2, 6, 19, 0, 0, 30.0, 0.0, 0.0, math.nan, 432_512_345, -1_799_999_999, -3.5),
+    MissionItem(3, 5, 16, 0, 1, 0.0, 1.0, 0.0, 0.0, -899_999_999, 53_000_000, 12.0),
+]
+
+
+@pytest.mark.parametrize("item", MISSION_ITEMS, ids=lambda it: f"seq{it.seq}")
+def test_mission_item_int_round_trip(item: MissionItem) -> None:
+    (msg,) = _wire([encode_mission_item(item, (255, 190))])
+    assert msg.get_type() == "MISSION_ITEM_INT" and msg.mission_type == 0
+    assert (msg.target_system, msg.target_component) == (255, 190)
+    assert repr(decode_mission_item(msg)) == repr(item)  # repr: NaN equals NaN
+
+
+@pytest.mark.parametrize("item", MISSION_ITEMS, ids=lambda it: f"seq{it.seq}")
+def test_mission_item_float_round_trip(item: MissionItem) -> None:
+    """x, y travel as float32 degrees or metres: exact locally, within half a float32 step of
+    latitude and longitude (< 20 degE7, 2 m) in the global frames."""
+    (msg,) = _wire([encode_mission_item_float(item, (255, 190))])
+    assert msg.get_type() == "MISSION_ITEM"
+    if item.frame == 1:
+        assert (msg.x, msg.y) == (item.x / 1e4, item.y / 1e4)
+    back = decode_mission_item_float(msg)
+    tol = 0 if item.frame == 1 else 20
+    assert abs(back.x - item.x) <= tol and abs(back.y - item.y) <= tol
+    assert repr((back.seq, back.frame, back.command, back.current, back.autocontinue, back.param1,
+                 back.param2, back.param3, back.param4, back.z)) == repr(
+        (item.seq, item.frame, item.command, item.current, item.autocontinue, item.param1,
+         item.param2, item.param3, item.param4, item.z))  # fmt: skip
+
+
+def test_a_float_item_beyond_int32_is_refused_not_wrapped() -> None:
+    for x in (math.inf, math.nan, 1e30):
+        msg = _wire([encode_mission_item_float(MISSION_ITEMS[1], (1, 1))])[0]
+        msg.x = x
+        item = decode_mission_item_float(msg)
+        assert abs(item.x) == INT32_MAX
+        assert validate(item) == MissionResult.INVALID_PARAM5_X
 
 
 def test_endpoint_exchange_keeps_every_message_and_survives_garbage() -> None:

@@ -22,7 +22,7 @@ pymavlink/mavwp.py), checked on the wire through a relay below:
   turns a Mission Planner home row with command 0 at seq 0 into NAV_WAYPOINT when loading.)
 
 So the download returns the file unchanged except for that truncation. The controller serves
-frames 1, 5 and 6 (auv_core.link.mission.SUPPORTED_FRAMES); while 3 is not among them it refuses
+frames 1, 5 and 6 (auv_core.mission.items.SUPPORTED_FRAMES); while 3 is not among them it refuses
 item 0 with MAV_MISSION_UNSUPPORTED_FRAME and the frame-3 case is an expected failure, checked to
 fail for exactly that reason. The frame-6 copy of the same plan runs the whole path today.
 """
@@ -46,8 +46,9 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from auv_core.link.mission import SUPPORTED_FRAMES, MissionItem
+from auv_core.link.codec import decode_mission_item
 from auv_core.link.wpl import read_wpl
+from auv_core.mission.items import SUPPORTED_FRAMES, MissionItem
 from ground_tools.run import free_udp_port
 
 pytest.importorskip("MAVProxy", reason="MAVProxy is not installed (pip install -e '.[test]')")
@@ -216,7 +217,7 @@ def test_mavproxy_upload_comes_back_from_auv_ground_download(tmp_path: Path, fra
         assert relay.of_type("MISSION_ITEM") == []
         by_seq: dict[int, MissionItem] = {}
         for m in relay.of_type("MISSION_ITEM_INT"):
-            item = MissionItem.from_message(m)
+            item = decode_mission_item(m)
             assert by_seq.setdefault(item.seq, item) == item  # a re-request is answered alike
         wire = list(by_seq.values())
         assert wire, mp_log.read_text()

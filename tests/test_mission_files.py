@@ -10,7 +10,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auv_core.link.mission import MissionItem, validate
 from auv_core.link.mission_files import (
     MissionFileError,
     describe_mission,
@@ -19,6 +18,7 @@ from auv_core.link.mission_files import (
     write_mission,
 )
 from auv_core.link.wpl import MissionFileError as WplMissionFileError
+from auv_core.mission.items import MissionItem, validate
 from auv_core.mission_path import MissionPath
 from auv_core.trajectories import SCENARIO1_REFERENCE, SCENARIO2_REFERENCE, Helix
 

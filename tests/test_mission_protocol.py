@@ -7,7 +7,9 @@ import math
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from auv_core.link.mission import MissionItem, MissionServer, Refusal, validate
+from auv_core.link.codec import decode_mission_item
+from auv_core.link.mission import MissionServer
+from auv_core.mission.items import MissionItem, Refusal, validate
 
 GCS = (255, 190)
 OTHER = (250, 1)
@@ -83,7 +85,7 @@ def test_download_returns_what_was_uploaded() -> None:
     for seq in range(2):
         (item, _), = s.handle(_from(GCS, mavlink.MAVLink_mission_request_int_message(1, 1, seq, 0)),
                               PEER, 1.0)  # fmt: skip
-        got.append(MissionItem.from_message(_from((1, 1), item)))
+        got.append(decode_mission_item(_from((1, 1), item)))
     assert repr(got) == repr(list(s.mission))  # repr: equal NaNs (unused yaw) compare equal
     assert (got[0].x, got[0].y, got[0].z) == (15_000, -22_500, 2.0)
     assert s.handle(_from(GCS, mavlink.MAVLink_mission_ack_message(1, 1, 0, 0)), PEER, 1.0) == []

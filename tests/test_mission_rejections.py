@@ -20,10 +20,10 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (MAVLink 2 before pymavlink loads)
 from auv_core.link import param_client
-from auv_core.link.codec import TextAssembler
+from auv_core.link.codec import TextAssembler, encode_mission_item
 from auv_core.link.endpoint import Endpoint, parse_address
-from auv_core.link.mission import MissionItem
 from auv_core.link.mission_client import download, upload
+from auv_core.mission.items import MissionItem
 from ground_tools.run import free_udp_port
 
 BIN = Path(sys.executable).parent
@@ -65,7 +65,7 @@ def _upload_raw(ep: Endpoint, items: list[MissionItem], *, stop_after: int | Non
         for msg, _ in ep.poll(0.1):
             kind = msg.get_type()
             if kind == "MISSION_REQUEST_INT" and (stop_after is None or sent < stop_after):
-                ep.send(items[msg.seq].to_message((1, 1)))
+                ep.send(encode_mission_item(items[msg.seq], (1, 1)))
                 sent += 1
             elif kind == "MISSION_ACK":
                 assert (msg.target_system, msg.target_component) == (255, 190)
@@ -140,7 +140,7 @@ def _upload_refused(ep: Endpoint, items: list[MissionItem]) -> tuple[int, list[s
         for msg, _ in ep.poll(0.1):
             kind = msg.get_type()
             if kind == "MISSION_REQUEST_INT" and result is None:
-                ep.send(items[msg.seq].to_message((1, 1)))
+                ep.send(encode_mission_item(items[msg.seq], (1, 1)))
             elif kind == "MISSION_ACK" and result is None:
                 result, deadline = int(msg.type), time.monotonic() + 5
             elif kind == "STATUSTEXT" and (text := joiner.add(msg)) is not None:

@@ -34,9 +34,9 @@ from conftest import Pair, PairSpec, StartPairs
 
 from auv_core.kinematics import FloatArray
 from auv_core.link.commands import ARM_DISARM, MISSION_START
-from auv_core.link.mission import MissionItem
 from auv_core.link.mission_client import upload
 from auv_core.link.mission_files import read_mission
+from auv_core.mission.items import MissionItem
 from auv_core.params import load_vehicle_params
 from controller_service.config import load_gains
 from controller_service.mission import DEFAULT_HOME, MissionPlan, mission_limits, plan_mission

@@ -7,10 +7,16 @@ time. Command <-> HIL_ACTUATOR_CONTROLS: ``controls[0..3]`` = thrust, rudder, x_
 normalized to [-1, 1], ``time_usec`` echoing the state's time, ``mode`` with SAFETY_ARMED when
 armed, ``flags`` bit 0 in lockstep. Every float on the wire is float32; decoding returns the
 float32-rounded values as float64.
+
+Mission items (auv_core/mission/items.py) <-> MISSION_ITEM_INT, which holds x, y as the item
+does (integers: degE7, or metres x 1e4 locally), and <-> the deprecated MISSION_ITEM, whose
+float32 x, y are degrees or metres: the scales come from the mission package, the only place
+they are written.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,6 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 from auv_core.kinematics import FloatArray, rotation_nb
+from auv_core.mission.items import DEG_E7, INT32_MAX, MissionItem, xy_scale
 
 LOCKSTEP_FLAG = 1
 
@@ -166,6 +173,63 @@ def mission_item_reached(seq: int) -> mavlink.MAVLink_message:
     return mavlink.MAVLink_mission_item_reached_message(seq)
 
 
+def encode_mission_item(item: MissionItem, target: tuple[int, int]) -> mavlink.MAVLink_message:
+    """MISSION_ITEM_INT of ``item`` for ``target`` (system, component)."""
+    return mavlink.MAVLink_mission_item_int_message(
+        target[0], target[1], item.seq, item.frame, item.command, item.current,
+        item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x, item.y,
+        item.z, mavlink.MAV_MISSION_TYPE_MISSION,
+    )  # fmt: skip
+
+
+def decode_mission_item(msg: mavlink.MAVLink_message) -> MissionItem:
+    """The item a MISSION_ITEM_INT carries."""
+    return MissionItem(
+        seq=int(msg.seq), frame=int(msg.frame), command=int(msg.command),
+        current=int(msg.current), autocontinue=int(msg.autocontinue),
+        param1=float(msg.param1), param2=float(msg.param2), param3=float(msg.param3),
+        param4=float(msg.param4), x=int(msg.x), y=int(msg.y), z=float(msg.z),
+    )  # fmt: skip
+
+
+def encode_mission_item_float(
+    item: MissionItem, target: tuple[int, int]
+) -> mavlink.MAVLink_message:
+    """The deprecated MISSION_ITEM of ``item`` (float32 coordinates: about 1 m of latitude lost)."""
+    scale = xy_scale(item.frame)
+    return mavlink.MAVLink_mission_item_message(
+        target[0], target[1], item.seq, item.frame, item.command, item.current,
+        item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x / scale,
+        item.y / scale, item.z, mavlink.MAV_MISSION_TYPE_MISSION,
+    )  # fmt: skip
+
+
+def decode_mission_item_float(msg: mavlink.MAVLink_message) -> MissionItem:
+    """The item a deprecated MISSION_ITEM carries: x, y in degrees (global) or metres (local).
+
+    A coordinate the int32 field cannot hold (out of range, infinite or NaN) becomes int32's
+    edge, which validate() refuses.
+    """
+    scale = xy_scale(int(msg.frame))
+    x, y = float(msg.x), float(msg.y)
+    if not (math.isfinite(x) and math.isfinite(y)):
+        x = y = math.inf
+    return MissionItem(
+        seq=int(msg.seq), frame=int(msg.frame), command=int(msg.command),
+        current=int(msg.current), autocontinue=int(msg.autocontinue),
+        param1=float(msg.param1), param2=float(msg.param2), param3=float(msg.param3),
+        param4=float(msg.param4), x=_to_int32(x * scale), y=_to_int32(y * scale),
+        z=float(msg.z),
+    )  # fmt: skip
+
+
+def _to_int32(v: float) -> int:
+    """A coordinate for an int32 field; out of range (or infinite) becomes int32's edge."""
+    if not math.isfinite(v) or abs(v) > INT32_MAX:
+        return INT32_MAX if v > 0 or math.isnan(v) else -INT32_MAX
+    return round(v)
+
+
 def global_position_int(
     s: StateSample, lat_deg: float, lon_deg: float, home_alt_m: float
 ) -> mavlink.MAVLink_message:
@@ -179,7 +243,7 @@ def global_position_int(
     depth = float(eta[2])
     hdg = round(float(np.degrees(eta[5])) * 100.0) % 36000
     return mavlink.MAVLink_global_position_int_message(
-        s.t_ms, round(lat_deg * 1e7), round(lon_deg * 1e7), round((home_alt_m - depth) * 1e3),
+        s.t_ms, round(lat_deg * DEG_E7), round(lon_deg * DEG_E7), round((home_alt_m - depth) * 1e3),
         round(-depth * 1e3), *(int(np.clip(round(v * 100.0), -32768, 32767)) for v in v_n), hdg,
     )  # fmt: skip
 
@@ -205,7 +269,7 @@ def nav_controller_output(
 def home_position(lat_deg: float, lon_deg: float, alt_m: float) -> mavlink.MAVLink_message:
     """HOME_POSITION: the origin of the local NED frame (x = y = z = 0 there)."""
     return mavlink.MAVLink_home_position_message(
-        round(lat_deg * 1e7), round(lon_deg * 1e7), round(alt_m * 1e3), 0.0, 0.0, 0.0,
+        round(lat_deg * DEG_E7), round(lon_deg * DEG_E7), round(alt_m * 1e3), 0.0, 0.0, 0.0,
         [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
     )  # fmt: skip
 

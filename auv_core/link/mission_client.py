@@ -13,8 +13,9 @@ from collections.abc import Sequence
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+from auv_core.link.codec import decode_mission_item, encode_mission_item
 from auv_core.link.endpoint import Endpoint
-from auv_core.link.mission import MissionItem
+from auv_core.mission.items import MissionItem
 
 VEHICLE = (0, 0)  # broadcast: a connected endpoint reaches one vehicle, whatever its id
 _RESULT_NAMES = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_MISSION_") and
@@ -42,7 +43,7 @@ def upload(ep: Endpoint, items: Sequence[MissionItem], *, timeout_s: float = 10.
                 seq = int(msg.seq)
                 if not 0 <= seq < len(items):
                     raise MissionTransferError(f"the vehicle asked for item {seq} of {len(items)}")
-                ep.send(items[seq].to_message(VEHICLE))
+                ep.send(encode_mission_item(items[seq], VEHICLE))
                 last = time.monotonic()
                 deadline = last + timeout_s
             elif kind == "MISSION_ACK":
@@ -72,7 +73,7 @@ def download(ep: Endpoint, *, timeout_s: float = 10.0) -> list[MissionItem]:
             if kind == "MISSION_COUNT" and count is None:
                 count, got = int(msg.count), True
             elif kind == "MISSION_ITEM_INT" and count is not None and msg.seq == len(items):
-                items.append(MissionItem.from_message(msg))
+                items.append(decode_mission_item(msg))
                 got = True
         now = time.monotonic()
         if count is None:

@@ -94,8 +94,8 @@ from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from auv_core.link.mission import MissionItem
 from auv_core.link.wpl import MissionFileError, describe, read_wpl, write_wpl
+from auv_core.mission.items import MissionItem
 from auv_core.mission_path import DEFAULT_ACCEPTANCE_M as PATH_ACCEPTANCE_M
 from auv_core.mission_path import MissionPath, MissionPathError
 from auv_core.trajectories import SCENARIO1_REFERENCE, SCENARIO2_REFERENCE, Helix

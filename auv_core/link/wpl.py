@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-from auv_core.link.mission import MissionItem
+from auv_core.mission.items import MissionItem
 
 HEADER = "QGC WPL 110"
 LOCAL_NED = 1
