@@ -141,7 +141,7 @@ class RollMasses:
 class Operating:
     """What a mission may ask of the vehicle: the depth band, speed, climb and turn limits.
 
-    The planner refuses missions outside them (controller_service/mission.py)."""
+    The planner refuses missions outside them (auv_core/mission/planner.py)."""
 
     min_depth_m: float = num(NONNEG)
     max_depth_m: float = num(POS)

@@ -7,7 +7,7 @@ Modes (HEARTBEAT custom_mode; DO_SET_MODE with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
 * ``HOLD`` (1): an orbit of ``hold_radius_m`` at ``hold_speed_m_s`` from where the vehicle is,
   at its depth, turning to starboard. An underactuated torpedo cannot hover; circling is how it
   stays put. A mission that ends, or is replaced while running, falls back to it.
-* ``MISSION`` (2): the active mission's trajectory (controller_service/mission.py), from the
+* ``MISSION`` (2): the active mission's trajectory (auv_core/mission/planner.py), from the
   current item; from where the vehicle is, by a transit leg, when that item's point is more
   than ``TRANSIT_M`` away (closer, the reference starts on the path and the law closes the
   gap, as in the paper's scenarios). With ``--scenario`` the paper's analytic reference is
@@ -36,6 +36,7 @@ early: the reference waits at the last point, the vehicle comes round to it.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
@@ -43,17 +44,10 @@ from enum import IntEnum
 import numpy as np
 
 from auv_core.kinematics import FloatArray
+from auv_core.mission.errors import MissionError
 from auv_core.mission.items import MissionItem
-from auv_core.trajectories import Reference, ReferenceSample
-from controller_service.mission import (
-    NO_LIMITS,
-    Home,
-    MissionError,
-    MissionLimits,
-    MissionPlan,
-    Orbit,
-    plan_mission,
-)
+from auv_core.mission.planner import NO_LIMITS, Home, MissionLimits, MissionPlan, plan_mission
+from auv_core.trajectories import Reference, ReferenceSample, tangent_attitude
 
 # MAV_RESULT values (kept here so this module stays free of the wire).
 ACCEPTED, TEMPORARILY_REJECTED, DENIED = 0, 1, 2
@@ -70,6 +64,34 @@ class Mode(IntEnum):
     MANUAL = 0
     HOLD = 1
     MISSION = 2
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """A horizontal circle at constant speed and depth: what the vehicle holds on.
+
+    It starts at ``start`` (north, east, down) heading ``psi0`` and turns to starboard, so
+    the vehicle enters it without a jump: centre = start + R (-sin psi0, cos psi0).
+    """
+
+    start: tuple[float, float, float]
+    psi0: float
+    radius_m: float = 30.0
+    speed_m_s: float = 1.0
+
+    def sample(self, t: float) -> ReferenceSample:
+        r, v = self.radius_m, self.speed_m_s
+        cn = self.start[0] - r * math.sin(self.psi0)
+        ce = self.start[1] + r * math.cos(self.psi0)
+        w = v / r
+        phi = self.psi0 - math.pi / 2.0 + w * t
+        c, s = math.cos(phi), math.sin(phi)
+        vel = np.array([-v * s, v * c, 0.0])
+        acc = np.array([-v * w * c, -v * w * s, 0.0])
+        theta, psi, theta_dot, psi_dot = tangent_attitude(vel, acc)
+        eta_d = np.array([cn + r * c, ce + r * s, self.start[2], 0.0, theta, psi])
+        eta_d_dot = np.array([vel[0], vel[1], 0.0, 0.0, theta_dot, psi_dot])
+        return ReferenceSample(eta_d=eta_d, eta_d_dot=eta_d_dot, p_ddot=acc)
 
 
 @dataclass(frozen=True)

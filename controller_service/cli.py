@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
-    from controller_service.mission import Home
+    from auv_core.mission.planner import Home
 
 DESCRIPTION = """\
 The AUV2000 autopilot: consumes attitude and position over MAVLink from the simulator (or a
@@ -99,10 +99,10 @@ def main(argv: list[str] | None = None) -> int:
     if abs(1000.0 / args.control_rate - round(1000.0 / args.control_rate)) > 1e-9:
         parser.error("--control-rate must give a whole number of milliseconds (time_boot_ms)")
     from auv_core.link.endpoint import parse_address
+    from auv_core.mission.planner import DEFAULT_HOME
     from auv_core.trajectories import scenario_reference
     from controller_service.config import load_gains
     from controller_service.fast import make_controller
-    from controller_service.mission import DEFAULT_HOME
     from controller_service.node import ControllerNode, NodeConfig
     from controller_service.nominal import load_nominal_model
 
@@ -143,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _home(text: str) -> Home:
-    from controller_service.mission import Home
+    from auv_core.mission.planner import Home
 
     try:
         values = [float(v) for v in text.split(",")]

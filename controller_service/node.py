@@ -74,21 +74,14 @@ from auv_core.link.endpoint import Address, Endpoint, Watchdog
 from auv_core.link.mission import MissionServer
 from auv_core.link.param_protocol import ParamServer
 from auv_core.link.wpl import MissionFileError, read_wpl, write_wpl
+from auv_core.mission.errors import MissionError, MissionRefused
 from auv_core.mission.items import MissionItem, Refusal
-from auv_core.mission_path import MissionPath
+from auv_core.mission.path import MissionPath
+from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits, mission_limits, plan_mission
 from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
 from controller_service.controller import N_OUT, OUT_SLICES
 from controller_service.fast import make_controller
-from controller_service.mission import (
-    DEFAULT_HOME,
-    Home,
-    MissionError,
-    MissionLimits,
-    MissionRefused,
-    mission_limits,
-    plan_mission,
-)
 from controller_service.parameters import ParamError, ParamTable, needs_rebuild, write_gains_overlay
 from controller_service.telemetry import BlockClock, actuator_limits, make_tap
 

@@ -8,7 +8,9 @@ from collections.abc import Sequence
 import numpy as np
 import pytest
 
+from auv_core.mission.errors import MissionError, MissionRefused
 from auv_core.mission.items import MissionItem
+from auv_core.mission.planner import DEFAULT_SPEED, Home, mission_limits, plan_mission
 from auv_core.params import load_vehicle_params
 from auv_core.trajectories import SCENARIO2_REFERENCE, Reference, scenario_initial_eta
 from controller_service.autopilot import (
@@ -21,18 +23,10 @@ from controller_service.autopilot import (
     NOT_STARTED,
     Autopilot,
     Mode,
+    Orbit,
 )
 from controller_service.config import load_gains
 from controller_service.fast import make_controller
-from controller_service.mission import (
-    DEFAULT_SPEED,
-    Home,
-    MissionError,
-    MissionRefused,
-    Orbit,
-    mission_limits,
-    plan_mission,
-)
 from controller_service.nominal import load_nominal_model
 from ground_tools.closed_loop import RunRecord, run_closed_loop
 from ground_tools.metrics import run_metrics

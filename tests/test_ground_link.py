@@ -35,7 +35,7 @@ from auv_core.link.endpoint import Endpoint, parse_address
 from auv_core.link.mission_client import clear, download, upload
 from auv_core.link.mission_files import read_mission
 from auv_core.mission.items import MissionItem
-from controller_service.mission import Home
+from auv_core.mission.planner import Home
 from ground_tools.run import free_udp_port
 from ground_tools.session import Session
 

@@ -19,7 +19,7 @@ from auv_core.link.mission_files import (
 )
 from auv_core.link.wpl import MissionFileError as WplMissionFileError
 from auv_core.mission.items import MissionItem, validate
-from auv_core.mission_path import MissionPath
+from auv_core.mission.path import MissionPath
 from auv_core.trajectories import SCENARIO1_REFERENCE, SCENARIO2_REFERENCE, Helix
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from auv_core.mission_path import MissionPath, MissionPathError
+from auv_core.mission.path import MissionPath, MissionPathError
 from auv_core.trajectories import SCENARIO2_REFERENCE
 
 
@@ -154,7 +154,7 @@ def test_blends_inside_the_acceptance_radius_and_no_tighter_than_the_turn_radius
 
 
 def _per_radius(turn: float) -> float:
-    from auv_core.mission_path import blend_tangent_per_radius
+    from auv_core.mission.path import blend_tangent_per_radius
 
     return blend_tangent_per_radius(turn)
 

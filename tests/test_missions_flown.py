@@ -37,9 +37,9 @@ from auv_core.link.commands import ARM_DISARM, MISSION_START
 from auv_core.link.mission_client import upload
 from auv_core.link.mission_files import read_mission
 from auv_core.mission.items import MissionItem
+from auv_core.mission.planner import DEFAULT_HOME, MissionPlan, mission_limits, plan_mission
 from auv_core.params import load_vehicle_params
 from controller_service.config import load_gains
-from controller_service.mission import DEFAULT_HOME, MissionPlan, mission_limits, plan_mission
 from vehicle_sim.truthlog import read_table
 
 MISSIONS_DIR = Path(__file__).parent / "data" / "missions"

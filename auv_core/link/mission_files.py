@@ -36,7 +36,7 @@ In the mission a speed is a DO_CHANGE_SPEED item, read before the NAV item that 
 leg it sets: the top-level speed is item 0, before the first waypoint, and waypoint k's comes
 right after waypoint k (and after its loiter). That is how an autopilot runs a mission (a DO
 item between two NAV items acts on the leg to the second) and how the controller does
-(controller_service/mission.py): a leg takes the speed in force when its end waypoint is read.
+(auv_core/mission/planner.py): a leg takes the speed in force when its end waypoint is read.
 
 A generator: the paper's helix (Scenario 2) and spiral (Scenario 1, the same curve family)
 sampled in time, x = R sin(w t), y = R cos(w t) - c, z = v_z t (:class:`Helix`)::
@@ -96,8 +96,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link.wpl import MissionFileError, describe, read_wpl, write_wpl
 from auv_core.mission.items import MissionItem
-from auv_core.mission_path import DEFAULT_ACCEPTANCE_M as PATH_ACCEPTANCE_M
-from auv_core.mission_path import MissionPath, MissionPathError
+from auv_core.mission.path import DEFAULT_ACCEPTANCE_M as PATH_ACCEPTANCE_M
+from auv_core.mission.path import MissionPath, MissionPathError
 from auv_core.trajectories import SCENARIO1_REFERENCE, SCENARIO2_REFERENCE, Helix
 
 __all__ = [
@@ -599,7 +599,7 @@ def path_inputs(
     """(points (n, 3) NED m, speeds (n - 1,) m/s, loiters {LOITER_TIME seq: s}) of a local mission.
 
     A leg takes the speed in force when its end waypoint is read (module docstring), as
-    controller_service/mission.py has it. A LOITER_TIME within 1 cm of the waypoint before it
+    auv_core/mission/planner.py has it. A LOITER_TIME within 1 cm of the waypoint before it
     adds no point. MissionFileError when an item is not local, or a leg has no speed.
     """
     points: list[tuple[float, float, float]] = []

@@ -1,14 +1,18 @@
-"""What the controller follows: a mission's trajectory, an orbit to hold on, and the home origin.
+"""The one mission planner: a mission's trajectory around the home origin, and what the vehicle
+can fly.
 
-A mission (MAVLink mission items, auv_core/link/mission.py) becomes a time-parameterized
-reference (DESIGN.md §4):
+The controller follows what :func:`plan_mission` makes (controller_service/autopilot.py), and
+``auv-ground mission show``, the demo and the studies describe and time missions with the same
+function, so they can never disagree with it. A mission (typed items,
+auv_core/mission/items.py) becomes a time-parameterized reference (DESIGN.md §4):
 
-* ``NAV_WAYPOINT`` items are the points of the path (auv_core/mission_path.py): straight legs,
+* ``NAV_WAYPOINT`` items are the points of the path (auv_core/mission/path.py): straight legs,
   each corner blended inside the waypoint's acceptance radius (param2; ``DEFAULT_ACCEPTANCE_M``
   when 0 or unset) by a curve no tighter than the vehicle's minimum turn radius, densely
-  sampled curves kept as splines. In MAV_FRAME_LOCAL_NED, x, y are north and east in metres
-  x 1e4 and z is the depth. In the global frames x, y are latitude and longitude in degE7 and
-  z the altitude, which for a submarine is minus the depth: relative to home
+  sampled curves kept as splines. In MAV_FRAME_LOCAL_NED an item gives north, east and the
+  depth (:func:`item_position` reads the integers through auv_core/mission/items.py's scale
+  helpers). In the global frames it gives latitude, longitude and the altitude, which for a
+  submarine is minus the depth: relative to home
   (GLOBAL_RELATIVE_ALT, and its _INT twin) depth = -z; above mean sea level (GLOBAL,
   GLOBAL_INT) depth = home altitude - z. Latitude and longitude become north and east of the
   home origin on the local tangent plane (WGS-84 radii of curvature at home): good to
@@ -48,30 +52,15 @@ from functools import cached_property
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from auv_core.mission.items import MissionItem, Refusal
-from auv_core.mission_path import DEFAULT_ACCEPTANCE_M, MissionPath, MissionPathError
+from auv_core.mission.errors import MissionError, MissionRefused
+from auv_core.mission.items import Command, Frame, MissionItem, Refusal, xy_of_int
+from auv_core.mission.path import DEFAULT_ACCEPTANCE_M, MissionPath, MissionPathError
 from auv_core.params import VehicleParams
-from auv_core.trajectories import ReferenceSample, tangent_attitude
+from auv_core.trajectories import ReferenceSample
 
-NAV_WAYPOINT, NAV_LOITER_TIME, DO_CHANGE_SPEED = 16, 19, 178
-FRAME_GLOBAL, FRAME_LOCAL_NED, FRAME_GLOBAL_RELATIVE_ALT = 0, 1, 3
-FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT_INT = 5, 6
 DEFAULT_SPEED = 1.0  # m/s before any DO_CHANGE_SPEED: the AUV2000's cruising speed
 _WGS84_A, _WGS84_F = 6378137.0, 1.0 / 298.257223563
 _E2 = _WGS84_F * (2.0 - _WGS84_F)
-
-
-class MissionError(ValueError):
-    """A mission that cannot be followed; the message says which item and why."""
-
-
-class MissionRefused(MissionError):
-    """A mission that asks more than the vehicle can do: refused at upload, ``refusal`` says
-    which item and which of its fields."""
-
-    def __init__(self, refusal: Refusal) -> None:
-        super().__init__(refusal.text)
-        self.refusal = refusal
 
 
 @dataclass(frozen=True)
@@ -146,15 +135,16 @@ DEFAULT_HOME = Home(43.2, 5.3, 0.0)
 
 def item_position(item: MissionItem, home: Home) -> tuple[float, float, float]:
     """North, east, down (m) of a positional item."""
-    if item.frame == FRAME_LOCAL_NED:
-        return item.x / 1e4, item.y / 1e4, item.z
-    if item.frame in (FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT):
+    frame = item.frame
+    if frame == Frame.LOCAL_NED:
+        return xy_of_int(item.x, frame), xy_of_int(item.y, frame), item.z
+    if frame in (Frame.GLOBAL_RELATIVE_ALT, Frame.GLOBAL_RELATIVE_ALT_INT):
         depth = -item.z
-    elif item.frame in (FRAME_GLOBAL, FRAME_GLOBAL_INT):
+    elif frame in (Frame.GLOBAL, Frame.GLOBAL_INT):
         depth = home.alt_m - item.z
     else:
-        raise MissionError(f"item {item.seq}: frame {item.frame} is not supported")
-    north, east = home.ned_of(item.x / 1e7, item.y / 1e7)
+        raise MissionError(f"item {item.seq}: frame {frame} is not supported")
+    north, east = home.ned_of(xy_of_int(item.x, frame), xy_of_int(item.y, frame))
     return north, east, depth
 
 
@@ -258,7 +248,7 @@ def plan_mission(
     accept: list[float] = []
     speed = DEFAULT_SPEED
     for item in items:
-        if item.command == DO_CHANGE_SPEED:
+        if item.command == Command.DO_CHANGE_SPEED:
             if item.param2 > 0.0:
                 if item.param2 > limits.max_speed_m_s + 1e-9:
                     raise _refuse(item.seq, "param2", f"speed {item.param2:.1f} m/s above the "
@@ -266,7 +256,7 @@ def plan_mission(
                                   f"({limits.speed_source})")  # fmt: skip
                 speed = item.param2
             continue
-        if item.command not in (NAV_WAYPOINT, NAV_LOITER_TIME):
+        if item.command not in (Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME):
             raise MissionError(f"item {item.seq}: command {item.command} cannot be followed")
         p = item_position(item, home)
         if p[2] > limits.max_depth_m:
@@ -277,11 +267,11 @@ def plan_mission(
                           f"{limits.min_depth_m:.1f} m minimum")  # fmt: skip
         if item.seq < first:
             continue  # its speed items still count: they set the speed in force
-        hold = max(item.param1, 0.0) if item.command == NAV_LOITER_TIME else 0.0
-        radius = item.param2 if item.command == NAV_WAYPOINT else 0.0
+        hold = max(item.param1, 0.0) if item.command == Command.NAV_LOITER_TIME else 0.0
+        radius = item.param2 if item.command == Command.NAV_WAYPOINT else 0.0
         radius = radius if math.isfinite(radius) and radius > 0.0 else DEFAULT_ACCEPTANCE_M
         if points and math.dist(points[-1], p) < 0.01:
-            if item.command == NAV_LOITER_TIME:
+            if item.command == Command.NAV_LOITER_TIME:
                 dwell[-1] += hold  # loiter at the waypoint just reached
                 continue
             raise MissionError(f"item {item.seq}: the same point as the waypoint before it")
@@ -355,31 +345,3 @@ def _check_path(path: MissionPath, seqs: Sequence[int], accept: Sequence[float],
         warnings.append(f"{_seq_list([seqs[c.point] for c in tight])}: legs too short for the "
                         f"vehicle's {r_min:g} m turn radius: turning on {radii} m")  # fmt: skip
     return warnings
-
-
-@dataclass(frozen=True)
-class Orbit:
-    """A horizontal circle at constant speed and depth: what the vehicle holds on.
-
-    It starts at ``start`` (north, east, down) heading ``psi0`` and turns to starboard, so
-    the vehicle enters it without a jump: centre = start + R (-sin psi0, cos psi0).
-    """
-
-    start: tuple[float, float, float]
-    psi0: float
-    radius_m: float = 30.0
-    speed_m_s: float = 1.0
-
-    def sample(self, t: float) -> ReferenceSample:
-        r, v = self.radius_m, self.speed_m_s
-        cn = self.start[0] - r * math.sin(self.psi0)
-        ce = self.start[1] + r * math.cos(self.psi0)
-        w = v / r
-        phi = self.psi0 - math.pi / 2.0 + w * t
-        c, s = math.cos(phi), math.sin(phi)
-        vel = np.array([-v * s, v * c, 0.0])
-        acc = np.array([-v * w * c, -v * w * s, 0.0])
-        theta, psi, theta_dot, psi_dot = tangent_attitude(vel, acc)
-        eta_d = np.array([cn + r * c, ce + r * s, self.start[2], 0.0, theta, psi])
-        eta_d_dot = np.array([vel[0], vel[1], 0.0, 0.0, theta_dot, psi_dot])
-        return ReferenceSample(eta_d=eta_d, eta_d_dot=eta_d_dot, p_ddot=acc)

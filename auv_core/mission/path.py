@@ -52,7 +52,7 @@ absorb.
 Sampling is compiled (numba) and allocation-free apart from its output: the pieces (lines,
 blends, spline runs) are precomputed into flat tables with named slots.
 
-The controller builds one from its active mission (controller_service/mission.py).
+The planner builds one from a mission (auv_core/mission/planner.py, ``plan_mission``).
 """
 
 from __future__ import annotations
