@@ -73,11 +73,11 @@ from auv_core.link.commands import (
 from auv_core.link.endpoint import Address, Endpoint, Watchdog
 from auv_core.link.mission import MissionServer
 from auv_core.link.param_protocol import ParamServer
-from auv_core.link.wpl import MissionFileError, read_wpl, write_wpl
-from auv_core.mission.errors import MissionError, MissionRefused
+from auv_core.mission.errors import MissionError, MissionFileError, MissionRefused
 from auv_core.mission.items import MissionItem, Refusal
 from auv_core.mission.path import MissionPath
 from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits, mission_limits, plan_mission
+from auv_core.mission.wpl_file import read_wpl, write_wpl
 from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
 from controller_service.controller import N_OUT, OUT_SLICES

@@ -143,7 +143,7 @@ def _rss_mb() -> float:
 
 def bench_mission_path(*, repeats: int = 20_000) -> dict[str, float]:
     """mission_path_sample_us: one sample of the Scenario 2 mission's path (once per period)."""
-    from auv_core.link.mission_files import read_mission
+    from auv_core.mission.files import read_mission
     from auv_core.mission.planner import DEFAULT_HOME, plan_mission
     from ground_tools.demo import DEFAULT_MISSION
 

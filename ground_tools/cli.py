@@ -113,7 +113,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _cmd_mission(args: argparse.Namespace) -> int:
     from auv_core.link.endpoint import open_connection
     from auv_core.link.mission_client import MissionTransferError, clear, download, upload
-    from auv_core.link.mission_files import describe_mission, read_mission, write_mission
+    from auv_core.mission.files import describe_mission, read_mission, write_mission
     from auv_core.params import load_vehicle_params
 
     r_min = load_vehicle_params().operating.min_turn_radius_m

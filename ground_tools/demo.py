@@ -27,7 +27,7 @@ import numpy as np
 
 from auv_core.link.commands import ARM_DISARM, MISSION_START
 from auv_core.link.mission_client import upload
-from auv_core.link.mission_files import read_mission
+from auv_core.mission.files import read_mission
 from auv_core.mission.planner import DEFAULT_HOME, mission_limits, plan_mission
 from auv_core.params import load_vehicle_params
 from auv_core.trajectories import scenario_initial_eta

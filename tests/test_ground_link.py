@@ -33,7 +33,7 @@ from auv_core.link.codec import TextAssembler, heartbeat, statustext_chunks
 from auv_core.link.commands import command_long
 from auv_core.link.endpoint import Endpoint, parse_address
 from auv_core.link.mission_client import clear, download, upload
-from auv_core.link.mission_files import read_mission
+from auv_core.mission.files import read_mission
 from auv_core.mission.items import MissionItem
 from auv_core.mission.planner import Home
 from ground_tools.run import free_udp_port

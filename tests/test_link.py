@@ -27,6 +27,7 @@ from auv_core.link.codec import (
     us_of_ms,
 )
 from auv_core.link.endpoint import Endpoint, Watchdog, parse_address
+from auv_core.mission import plan_file
 from auv_core.mission.items import (
     INT32_MAX,
     Command,
@@ -131,6 +132,13 @@ def test_the_mission_packages_numbers_are_mavlinks(numbers: type, prefix: str) -
 
     for member in numbers:
         assert member == getattr(mavlink, prefix + member.name), member
+
+
+def test_the_plan_files_vehicle_numbers_are_mavlinks() -> None:
+    from pymavlink.dialects.v20 import common as mavlink
+
+    assert plan_file.FIRMWARE_GENERIC == mavlink.MAV_AUTOPILOT_GENERIC
+    assert plan_file.VEHICLE_SUBMARINE == mavlink.MAV_TYPE_SUBMARINE
 
 
 MISSION_ITEMS = [

@@ -47,8 +47,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link.codec import decode_mission_item
-from auv_core.link.wpl import read_wpl
 from auv_core.mission.items import SUPPORTED_FRAMES, MissionItem
+from auv_core.mission.wpl_file import read_wpl
 from ground_tools.run import free_udp_port
 
 pytest.importorskip("MAVProxy", reason="MAVProxy is not installed (pip install -e '.[test]')")

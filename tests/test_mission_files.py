@@ -10,14 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auv_core.link.mission_files import (
-    MissionFileError,
-    describe_mission,
-    path_inputs,
-    read_mission,
-    write_mission,
-)
-from auv_core.link.wpl import MissionFileError as WplMissionFileError
+from auv_core.mission import plan_file, toml_file, wpl_file
+from auv_core.mission.errors import MissionFileError
+from auv_core.mission.files import describe_mission, path_inputs, read_mission, write_mission
 from auv_core.mission.items import MissionItem, validate
 from auv_core.mission.path import MissionPath
 from auv_core.trajectories import SCENARIO1_REFERENCE, SCENARIO2_REFERENCE, Helix
@@ -362,8 +357,9 @@ def test_toml_errors_name_the_file_and_key(tmp_path: Path, text: str, key: str) 
     assert f": {key}" in str(info.value)
 
 
-def test_mission_file_error_is_the_wpl_one() -> None:
-    assert MissionFileError is WplMissionFileError
+def test_every_format_raises_the_one_mission_file_error() -> None:
+    for module in (toml_file, plan_file, wpl_file):
+        assert module.MissionFileError is MissionFileError
 
 
 def _plan_with(item: dict[str, object]) -> str:

@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auv_core.link.wpl import read_wpl
 from auv_core.mission.items import MissionItem
+from auv_core.mission.wpl_file import read_wpl
 from ground_tools.run import free_udp_port
 
 BIN = Path(sys.executable).parent

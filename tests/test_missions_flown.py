@@ -35,7 +35,7 @@ from conftest import Pair, PairSpec, StartPairs
 from auv_core.kinematics import FloatArray
 from auv_core.link.commands import ARM_DISARM, MISSION_START
 from auv_core.link.mission_client import upload
-from auv_core.link.mission_files import read_mission
+from auv_core.mission.files import read_mission
 from auv_core.mission.items import MissionItem
 from auv_core.mission.planner import DEFAULT_HOME, MissionPlan, mission_limits, plan_mission
 from auv_core.params import load_vehicle_params

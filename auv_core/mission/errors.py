@@ -2,7 +2,8 @@
 
 :class:`MissionError`: the items cannot make a trajectory; :class:`MissionRefused`: they ask
 more than the vehicle can fly, and say which item and field (the planner,
-auv_core/mission/planner.py).
+auv_core/mission/planner.py); :class:`MissionFileError`: a mission file is malformed or cannot
+be read or written (the formats, auv_core/mission/files.py).
 """
 
 from __future__ import annotations
@@ -21,3 +22,8 @@ class MissionRefused(MissionError):
     def __init__(self, refusal: Refusal) -> None:
         super().__init__(refusal.text)
         self.refusal = refusal
+
+
+class MissionFileError(ValueError):
+    """A mission file is malformed, or cannot be read or written; the message names the file
+    and the key, item or line at fault."""
