@@ -114,11 +114,15 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     from auv_core.link.endpoint import open_connection
     from auv_core.link.mission_client import MissionTransferError, clear, download, upload
     from auv_core.mission.files import describe_mission, read_mission, write_mission
+    from auv_core.mission.planner import mission_limits
     from auv_core.params import load_vehicle_params
+    from controller_service.config import load_gains
 
-    r_min = load_vehicle_params().operating.min_turn_radius_m
+    # The vehicle file's limits and the default GDN_UMAX: what the controller plans with unless
+    # it was started with other gains.
+    limits = mission_limits(load_vehicle_params(), load_gains().guidance.u_max_m_s)
     if args.action == "show":
-        print(describe_mission(read_mission(args.file), min_turn_radius_m=r_min))
+        print(describe_mission(read_mission(args.file), limits=limits))
         return 0
     items = read_mission(args.file) if args.action == "upload" else []
     ep = open_connection(args.connect, sysid=255, compid=190)
@@ -132,7 +136,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
                 write_mission(args.output, got)
                 print(f"wrote {len(got)} items to {args.output}")
             else:
-                print(describe_mission(got, min_turn_radius_m=r_min))
+                print(describe_mission(got, limits=limits))
         else:
             clear(ep)
             print(f"cleared the mission on {args.connect}")

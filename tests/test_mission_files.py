@@ -12,10 +12,12 @@ import pytest
 
 from auv_core.mission import plan_file, toml_file, wpl_file
 from auv_core.mission.errors import MissionFileError
-from auv_core.mission.files import describe_mission, path_inputs, read_mission, write_mission
+from auv_core.mission.files import describe_mission, read_mission, write_mission
 from auv_core.mission.items import MissionItem, validate
-from auv_core.mission.path import MissionPath
+from auv_core.mission.planner import DEFAULT_HOME, mission_limits, plan_mission
+from auv_core.params import load_vehicle_params
 from auv_core.trajectories import SCENARIO1_REFERENCE, SCENARIO2_REFERENCE, Helix
+from controller_service.config import load_gains
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"
@@ -99,9 +101,10 @@ def test_preset_keys_can_be_overridden(tmp_path: Path) -> None:
 
 
 def test_spline_through_scenario2_toml_lasts_1000_s() -> None:
-    points, speeds, loiters = path_inputs(read_mission(MISSIONS / "scenario2.toml"))
-    assert len(points) == 101 and len(speeds) == 100 and loiters == {}
-    assert MissionPath(points, speeds).duration_s == pytest.approx(1000.0, abs=0.5)
+    plan = plan_mission(read_mission(MISSIONS / "scenario2.toml"), DEFAULT_HOME)
+    assert len(plan.points) == 101 and len(plan.path.speeds) == 100
+    assert not np.any(plan.path.dwell_s)
+    assert plan.duration_s == pytest.approx(1000.0, abs=0.5)
 
 
 # --- explicit waypoint lists -----------------------------------------------------------------
@@ -115,11 +118,13 @@ def test_square_local_items() -> None:
     assert loiter.param1 == 30.0 and (loiter.x, loiter.y, loiter.z) == (wp.x, wp.y, wp.z)
     assert items[5].x == 400_000 and items[5].y == 400_000 and items[6].param2 == 1.5
     assert items[-1].param2 == 0.5  # its own acceptance radius
-    points, speeds, loiters = path_inputs(items)
+    plan = plan_mission(items, DEFAULT_HOME)
     # The 1.5 m/s of waypoint (40, 40) comes after it: it sets the leg leaving it.
-    assert speeds == [1.0, 1.0, 1.0, 1.5, 1.0]
-    assert points[3] == (40.0, 40.0, 5.0)
-    assert loiters == {3: 30.0}
+    assert list(plan.path.speeds) == [1.0, 1.0, 1.0, 1.5, 1.0]
+    assert tuple(plan.points[3]) == (40.0, 40.0, 5.0)
+    # The loiter (item 3) waits 30 s at its waypoint (item 2), adding no point of its own.
+    assert plan.seqs == (1, 2, 4, 5, 7, 9)
+    assert list(plan.path.dwell_s) == [0.0, 30.0, 0.0, 0.0, 0.0, 0.0]
 
 
 def test_global_waypoints(tmp_path: Path) -> None:
@@ -469,9 +474,41 @@ def test_toml_writer_refuses_what_it_cannot_express(
     assert_same_items(read_mission(tmp_path / "m.waypoints"), items)
 
 
-def test_path_inputs_needs_a_speed_and_a_local_frame() -> None:
-    with pytest.raises(MissionFileError, match="item 1: no DO_CHANGE_SPEED"):
-        path_inputs([_wp(0), _wp(1), _wp(2)])
-    with pytest.raises(MissionFileError, match="item 1: frame 6"):
-        path_inputs([_speed(0), _wp(1, frame=6)])
-    assert "duration: not known" in describe_mission([_wp(0), _wp(1), _wp(2)])
+def _straight(first_seq: int) -> list[MissionItem]:
+    """Three waypoints in a line, 82.4 m from the first to the last."""
+    return [_wp(first_seq + k, current=int(first_seq + k == 0), x=round(n * 1e4))
+            for k, n in enumerate((0.0, 40.0, 82.4))]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "items",
+    [[_speed(0, -1.0), *_straight(1)], _straight(0)],
+    ids=["speed -1 (no change)", "no speed item"],
+)
+def test_show_gives_the_duration_the_controller_plans(items: list[MissionItem]) -> None:
+    """``mission show`` and the controller ran two planners once, and the copy said "not known"
+    for a speed of -1 or no speed item, where the controller flies at DEFAULT_SPEED (1 m/s)."""
+    from controller_service.autopilot import Autopilot
+
+    limits = mission_limits(load_vehicle_params(), load_gains().guidance.u_max_m_s)
+    planned = Autopilot(home=DEFAULT_HOME, mission=items, limits=limits).plan
+    assert planned is not None
+    assert planned.duration_s == pytest.approx(82.4, abs=1e-9)  # 82.4 m at 1 m/s
+    text = describe_mission(items, limits=limits)
+    assert f"duration: {planned.duration_s:.1f} s along the path" in text
+    assert "duration: 82.4 s" in text and "not known" not in text
+
+
+def test_show_plans_a_global_mission_around_the_home_it_is_given() -> None:
+    items = read_mission(MISSIONS / "harbour_global.plan")
+    plan = plan_mission(items, DEFAULT_HOME)
+    text = describe_mission(items, home=DEFAULT_HOME)
+    assert f"duration: {plan.duration_s:.1f} s along the path ({plan.path.length_m:.1f} m" in text
+
+
+def test_show_says_when_the_vehicle_would_refuse_a_mission() -> None:
+    limits = mission_limits(load_vehicle_params(), load_gains().guidance.u_max_m_s)
+    fast = limits.max_speed_m_s + 0.5
+    text = describe_mission([_speed(0, fast), *_straight(1)], limits=limits)
+    assert f"refused: the vehicle would not take it (item 0: speed {fast:.1f} m/s above" in text
+    assert "duration:" not in text
