@@ -16,7 +16,9 @@ runs at real-time speed until it is armed in a mode with a reference (hold or mi
 as fast as the exchange allows.
 
 Ground link (DESIGN.md §4): it listens and serves every ground peer it hears. HEARTBEAT at 1 Hz
-with the real mode and state; the mission protocol (auv_core/link/mission.py); commands with
+with the real mode and state; the mission protocol (auv_core/link/mission.py), whose typed
+changes (a new or cleared mission, a new current item) go to the autopilot, the one owner of
+the current item, which answers MISSION_SET_CURRENT with its MISSION_CURRENT; commands with
 COMMAND_ACK (controller_service/autopilot.py holds the modes); telemetry streams at wall-clock
 rates, each settable with SET_MESSAGE_INTERVAL or sent once with REQUEST_MESSAGE; STATUSTEXT
 for every event.
@@ -71,7 +73,12 @@ from auv_core.link.commands import (
     parse_command,
 )
 from auv_core.link.endpoint import Address, Endpoint, Watchdog
-from auv_core.link.mission import MissionServer
+from auv_core.link.mission import (
+    CurrentSet,
+    MissionChange,
+    MissionReplaced,
+    MissionServer,
+)
 from auv_core.link.param_protocol import ParamServer
 from auv_core.mission.errors import MissionError, MissionFileError, MissionRefused
 from auv_core.mission.items import MissionItem, Refusal
@@ -290,11 +297,24 @@ class ControllerNode:
             while self.param_server.events:
                 self.say(self.param_server.events.pop(0), 4)
             return
-        for out, peer in self.missions.handle(msg, addr, time.monotonic()):
+        handled = self.missions.handle(msg, addr, time.monotonic())
+        for out, peer in handled.out:
             self.ground.send(out, to=peer)
-        if msg.get_type() == "MISSION_SET_CURRENT" and 0 <= msg.seq < self.autopilot.n_items:
-            self.autopilot.set_current(int(msg.seq))
+        for change in handled.changes:
+            self._mission_change(change, addr)
         self._events()
+
+    def _mission_change(self, change: MissionChange, addr: Address) -> None:
+        """Hand what the mission protocol changed to the autopilot (and the store)."""
+        if isinstance(change, CurrentSet):
+            self.autopilot.set_current(change.seq)
+            # The spec's answer, from the owner: the item, the mission's length and state.
+            self.ground.send(self._message(MISSION_CURRENT_ID), to=addr)
+            return
+        items = change.items if isinstance(change, MissionReplaced) else ()  # or MissionCleared
+        self.autopilot.set_mission(items)
+        if self.cfg.mission_store is not None:
+            write_wpl(self.cfg.mission_store, list(items))  # atomic: written aside, renamed
 
     def _command(self, req: CommandRequest) -> int:
         """Carry out a command; its MAV_RESULT. Anything not listed is UNSUPPORTED."""
@@ -314,10 +334,7 @@ class ControllerNode:
         if req.command == MISSION_START:
             return ap.start_mission(int(p[0]), int(p[1]))
         if req.command == DO_SET_MISSION_CURRENT:
-            result = ap.set_current(int(p[0]))
-            if result == ACCEPTED:
-                self.missions.current = int(p[0])
-            return result
+            return ap.set_current(int(p[0]))
         if req.command == SET_MESSAGE_INTERVAL:
             msg_id, interval_us = int(p[0]), p[1]
             if msg_id not in DEFAULT_RATES:
@@ -410,26 +427,16 @@ class ControllerNode:
                 self.ground.send(out)
 
     def _events(self) -> None:
-        """STATUSTEXT for what the mission server and the autopilot did; keep the store."""
-        changed = False
+        """STATUSTEXT for what the mission server and the autopilot did; MISSION_ITEM_REACHED."""
         while self.missions.events:
-            event = self.missions.events.pop(0)
-            if event.startswith(("mission of", "mission cleared")):
-                changed = True
-            self.say(event, 4 if event.startswith("upload refused") else 6)
-        if changed:
-            self.autopilot.set_mission(self.missions.mission)
-            if self.cfg.mission_store is not None:
-                store = self.cfg.mission_store
-                store.parent.mkdir(parents=True, exist_ok=True)
-                write_wpl(store, list(self.missions.mission))  # atomic: written aside, renamed
+            severity, text = self.missions.events.pop(0)
+            self.say(text, severity)
         ap = self.autopilot
         while ap.events:
             severity, text = ap.events.pop(0)
             self.say(text, severity)
         while ap.reached:
             self.ground.send(mission_item_reached(ap.reached.pop(0)))
-        self.missions.current = ap.current
 
     def _load_mission(self) -> tuple[MissionItem, ...]:
         store = self.cfg.mission_store

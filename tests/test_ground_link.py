@@ -387,13 +387,14 @@ def test_set_current_while_running_and_out_of_range(stack: Stack) -> None:
             assert hb.custom_mode == MISSION and hb.base_mode & ARMED_FLAG  # still running
 
             # MISSION_SET_CURRENT is answered with a MISSION_CURRENT: with the 1 Hz stream off,
-            # the reply is the only one that can come.
+            # the reply is the only one that can come. It is the autopilot's, the one owner of
+            # the current item: the mission is still active.
             assert link.command(511, 42, -1) == ACCEPTED
             link.pump(0.3)
             mark = link.mark()
             link.send(mavlink.MAVLink_mission_set_current_message(1, 1, 2))
             cur = link.wait(_is("MISSION_CURRENT"), 2.0, "MISSION_CURRENT", since=mark)
-            assert (cur.seq, cur.total) == (2, 5)
+            assert (cur.seq, cur.total, cur.mission_state) == (2, 5, 3)
             link.wait_text("mission restarted at item 2", 2.0, since=mark)
 
             mark = link.mark()

@@ -1,4 +1,7 @@
-"""The mission protocol state machine (vehicle side), driven with real, parsed MAVLink messages."""
+"""The mission protocol state machine (vehicle side), driven with real, parsed MAVLink messages.
+
+It answers the ground and returns typed changes for the vehicle; it keeps no current item.
+"""
 
 from __future__ import annotations
 
@@ -8,7 +11,13 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link.codec import decode_mission_item
-from auv_core.link.mission import MissionServer
+from auv_core.link.mission import (
+    CurrentSet,
+    MissionChange,
+    MissionCleared,
+    MissionReplaced,
+    MissionServer,
+)
 from auv_core.mission.items import MissionItem, Refusal, validate
 
 GCS = (255, 190)
@@ -30,19 +39,25 @@ def _wp(seq: int, north_m: float, east_m: float, depth_m: float, frame: int = 1)
     )  # fmt: skip
 
 
-def _upload(server: MissionServer, items: list[object], ids: tuple[int, int] = GCS) -> list:
-    out = server.handle(_from(ids, mavlink.MAVLink_mission_count_message(1, 1, len(items), 0)),
+def _upload(server: MissionServer, items: list[object], ids: tuple[int, int] = GCS,
+            changes: list[MissionChange] | None = None) -> list:  # fmt: skip
+    """The replies to an upload of ``items``; its changes are appended to ``changes``."""
+    got = server.handle(_from(ids, mavlink.MAVLink_mission_count_message(1, 1, len(items), 0)),
                         PEER, 0.0)  # fmt: skip
-    replies = list(out)
+    replies, seen = list(got.out), list(got.changes)
     for item in items:
-        out = server.handle(_from(ids, item), PEER, 0.1)
-        replies += out
+        got = server.handle(_from(ids, item), PEER, 0.1)
+        replies += got.out
+        seen += got.changes
+    if changes is not None:
+        changes += seen
     return replies
 
 
 def test_upload_requests_each_item_and_accepts_atomically() -> None:
     s = MissionServer()
-    replies = _upload(s, [_wp(0, 0, 0, 2), _wp(1, 10, 0, 3), _wp(2, 10, 10, 4)])
+    changes: list[MissionChange] = []
+    replies = _upload(s, [_wp(0, 0, 0, 2), _wp(1, 10, 0, 3), _wp(2, 10, 10, 4)], changes=changes)
     kinds = [(m.get_type(), getattr(m, "seq", None)) for m, _ in replies]
     assert kinds == [("MISSION_REQUEST_INT", 0), ("MISSION_REQUEST_INT", 1),
                      ("MISSION_REQUEST_INT", 2), ("MISSION_ACK", None)]  # fmt: skip
@@ -51,6 +66,7 @@ def test_upload_requests_each_item_and_accepts_atomically() -> None:
     assert (ack.target_system, ack.target_component) == GCS  # addressed to the requester
     assert all(peer == PEER for _, peer in replies)
     assert [it.x for it in s.mission] == [0, 100_000, 100_000]
+    assert changes == [MissionReplaced(s.mission)]  # one change, once the last item is in
 
 
 @pytest.mark.parametrize(
@@ -67,11 +83,13 @@ def test_a_whole_mission_the_check_refuses_keeps_the_old_one(field: str, result:
 
     s = MissionServer(check=check)
     assert _upload(s, [_wp(0, 0, 0, 2), _wp(1, 10, 0, 3)])[-1][0].type == 0
-    replies = _upload(s, [_wp(0, 0, 0, 2), _wp(1, 10, 0, 4)])
+    changes: list[MissionChange] = []
+    replies = _upload(s, [_wp(0, 0, 0, 2), _wp(1, 10, 0, 4)], changes=changes)
     assert replies[-1][0].type == result and s.upload is None
     assert [it.z for it in s.mission] == [2.0, 3.0]  # the accepted one stays
+    assert changes == []  # nothing for the vehicle to change
     text = f"upload refused: item 1: too much (MAV_MISSION_RESULT {result}); mission unchanged"
-    assert s.events[-1] == text
+    assert s.events[-1] == (mavlink.MAV_SEVERITY_WARNING, text)
     assert len(seen) == 2 and len(seen[1]) == 2  # called once per upload, with every item
 
 
@@ -79,27 +97,30 @@ def test_download_returns_what_was_uploaded() -> None:
     s = MissionServer()
     _upload(s, [_wp(0, 1.5, -2.25, 2), _wp(1, 30, 40, 5)])
     (count, _), = s.handle(_from(GCS, mavlink.MAVLink_mission_request_list_message(1, 1, 0)),
-                           PEER, 1.0)  # fmt: skip
+                           PEER, 1.0).out  # fmt: skip
     assert count.get_type() == "MISSION_COUNT" and count.count == 2
     got = []
     for seq in range(2):
         (item, _), = s.handle(_from(GCS, mavlink.MAVLink_mission_request_int_message(1, 1, seq, 0)),
-                              PEER, 1.0)  # fmt: skip
+                              PEER, 1.0).out  # fmt: skip
         got.append(decode_mission_item(_from((1, 1), item)))
     assert repr(got) == repr(list(s.mission))  # repr: equal NaNs (unused yaw) compare equal
     assert (got[0].x, got[0].y, got[0].z) == (15_000, -22_500, 2.0)
-    assert s.handle(_from(GCS, mavlink.MAVLink_mission_ack_message(1, 1, 0, 0)), PEER, 1.0) == []
+    assert s.handle(_from(GCS, mavlink.MAVLink_mission_ack_message(1, 1, 0, 0)), PEER, 1.0) == (
+        [],
+        (),
+    )
 
 
 def test_out_of_order_item_is_re_requested_and_duplicate_tolerated() -> None:
     s = MissionServer()
     s.handle(_from(GCS, mavlink.MAVLink_mission_count_message(1, 1, 3, 0)), PEER, 0.0)
     s.handle(_from(GCS, _wp(0, 0, 0, 1)), PEER, 0.1)
-    ((req, _),) = s.handle(_from(GCS, _wp(2, 9, 9, 9)), PEER, 0.2)  # skipped item 1
+    ((req, _),) = s.handle(_from(GCS, _wp(2, 9, 9, 9)), PEER, 0.2).out  # skipped item 1
     assert req.get_type() == "MISSION_REQUEST_INT" and req.seq == 1
-    assert s.handle(_from(GCS, _wp(0, 0, 0, 1)), PEER, 0.3) == []  # duplicate of item 0
+    assert s.handle(_from(GCS, _wp(0, 0, 0, 1)), PEER, 0.3).out == []  # duplicate of item 0
     s.handle(_from(GCS, _wp(1, 5, 5, 2)), PEER, 0.4)
-    ((ack, _),) = s.handle(_from(GCS, _wp(2, 9, 9, 3)), PEER, 0.5)
+    ((ack, _),) = s.handle(_from(GCS, _wp(2, 9, 9, 3)), PEER, 0.5).out
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED
     assert [it.z for it in s.mission] == [1.0, 2.0, 3.0]
 
@@ -126,10 +147,11 @@ def test_invalid_items_are_refused_and_the_old_mission_stays(item: object, resul
 
 def test_capacity_and_mission_type() -> None:
     s = MissionServer(capacity=2)
-    ((ack, _),) = s.handle(_from(GCS, mavlink.MAVLink_mission_count_message(1, 1, 3, 0)), PEER, 0)
+    count = mavlink.MAVLink_mission_count_message(1, 1, 3, 0)
+    ((ack, _),) = s.handle(_from(GCS, count), PEER, 0).out
     assert ack.type == mavlink.MAV_MISSION_NO_SPACE
     fence = mavlink.MAVLink_mission_count_message(1, 1, 1, mavlink.MAV_MISSION_TYPE_FENCE)
-    ((ack, _),) = s.handle(_from(GCS, fence), PEER, 0)
+    ((ack, _),) = s.handle(_from(GCS, fence), PEER, 0).out
     assert ack.type == mavlink.MAV_MISSION_UNSUPPORTED and ack.mission_type == 1
 
 
@@ -152,32 +174,39 @@ def test_item_timeout_retries_then_cancels_keeping_the_old_mission() -> None:
 def test_items_from_another_station_do_not_enter_an_upload() -> None:
     s = MissionServer()
     s.handle(_from(GCS, mavlink.MAVLink_mission_count_message(1, 1, 1, 0)), PEER, 0.0)
-    assert s.handle(_from(OTHER, _wp(0, 9, 9, 9)), PEER, 0.1) == []
-    ((ack, _),) = s.handle(_from(GCS, _wp(0, 1, 2, 3)), PEER, 0.2)
+    assert s.handle(_from(OTHER, _wp(0, 9, 9, 9)), PEER, 0.1) == ([], ())
+    ((ack, _),) = s.handle(_from(GCS, _wp(0, 1, 2, 3)), PEER, 0.2).out
     assert ack.type == mavlink.MAV_MISSION_ACCEPTED and s.mission[0].z == 3.0
 
 
-def test_clear_and_set_current() -> None:
+def test_clear_and_set_current_are_changes_for_the_vehicle() -> None:
+    """MISSION_SET_CURRENT is a CurrentSet for the owner of the current item (which answers it
+    with MISSION_CURRENT); one out of range is refused here; a clear is a MissionCleared."""
     s = MissionServer()
     _upload(s, [_wp(0, 0, 0, 1), _wp(1, 1, 1, 1)])
-    ((cur, _),) = s.handle(
-        _from(GCS, mavlink.MAVLink_mission_set_current_message(1, 1, 1)), PEER, 0
-    )
-    assert cur.get_type() == "MISSION_CURRENT" and cur.seq == 1 and s.current == 1
-    ((bad, _),) = s.handle(
+    assert not hasattr(s, "current")  # one owner: the autopilot
+    got = s.handle(_from(GCS, mavlink.MAVLink_mission_set_current_message(1, 1, 1)), PEER, 0)
+    assert got == ([], (CurrentSet(1),))
+    ((bad, _),), changes = s.handle(
         _from(GCS, mavlink.MAVLink_mission_set_current_message(1, 1, 5)), PEER, 0
     )
-    assert bad.type == mavlink.MAV_MISSION_INVALID_SEQUENCE and s.current == 1
-    ((ack, _),) = s.handle(_from(GCS, mavlink.MAVLink_mission_clear_all_message(1, 1, 0)), PEER, 0)
-    assert ack.type == mavlink.MAV_MISSION_ACCEPTED and s.mission == () and s.current == 0
+    assert bad.type == mavlink.MAV_MISSION_INVALID_SEQUENCE and changes == ()
+    assert (bad.target_system, bad.target_component) == GCS
+    ((ack, _),), changes = s.handle(
+        _from(GCS, mavlink.MAVLink_mission_clear_all_message(1, 1, 0)), PEER, 0
+    )
+    assert ack.type == mavlink.MAV_MISSION_ACCEPTED and s.mission == ()
+    assert changes == (MissionCleared(),)
 
 
 def test_an_empty_upload_clears_and_says_so() -> None:
     server = MissionServer(mission=(MissionItem(0, 1, 16, 1, 1, 0, 1, 0, 0, 0, 0, 2.0),))
-    replies = server.handle(_from(GCS, mavlink.MAVLink_mission_count_message(1, 1, 0, 0)),
-                            PEER, 0.0)  # fmt: skip
-    assert replies[0][0].type == mavlink.MAV_MISSION_ACCEPTED
-    assert server.mission == () and server.events == ["mission cleared (an empty upload)"]
+    replies, changes = server.handle(
+        _from(GCS, mavlink.MAVLink_mission_count_message(1, 1, 0, 0)), PEER, 0.0
+    )
+    assert replies[0][0].type == mavlink.MAV_MISSION_ACCEPTED and changes == (MissionCleared(),)
+    assert server.mission == ()
+    assert server.events == [(mavlink.MAV_SEVERITY_INFO, "mission cleared (an empty upload)")]
 
 
 def test_speed_minus_one_keeps_the_speed_and_a_loiter_needs_a_position() -> None:

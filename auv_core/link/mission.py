@@ -5,8 +5,16 @@ MISSION_ITEM_INT item by item, then MISSION_ACK), download (MISSION_REQUEST_LIST
 MISSION_REQUEST_INT / MISSION_ITEM_INT, MISSION_ACK from the ground), MISSION_CLEAR_ALL and
 MISSION_SET_CURRENT. The machine never touches a socket or a clock: :meth:`MissionServer.handle`
 takes a message, an opaque ``peer`` (whatever the caller uses to answer, e.g. an address) and
-the time, and returns the messages to send with the peer each goes to; :meth:`tick` drives the
-item timeouts and retries, which the vehicle side owns during an upload.
+the time, and returns the messages to send with the peer each goes to, and the typed changes
+(:data:`MissionChange`) for the vehicle; :meth:`tick` drives the item timeouts and retries,
+which the vehicle side owns during an upload.
+
+Changes, for the owner to apply (controller_service/node.py routes them to the autopilot):
+:class:`MissionReplaced` when an upload is accepted, :class:`MissionCleared` on
+MISSION_CLEAR_ALL or an empty upload, :class:`CurrentSet` on MISSION_SET_CURRENT. The current
+item is not kept here: its owner (the autopilot) answers MISSION_SET_CURRENT with
+MISSION_CURRENT, since only it knows the item and the mission's state. ``events`` are
+(MAV_SEVERITY, text) for STATUSTEXT and logs; nothing depends on their wording.
 
 Uploads are atomic: items are staged and replace the active mission only once the last one has
 arrived, every item is valid (auv_core/mission/items.py, ``validate``), and the whole mission
@@ -14,9 +22,9 @@ passes the owner's ``check`` (what the vehicle can fly: speeds, depths, climbs).
 refuses names the item and the field at fault (:class:`Refusal`); the upload is then answered
 with that field's MAV_MISSION_INVALID_PARAMn and the reason goes to ``events``. An item that
 arrives out of order is dropped and the expected one requested again; a duplicate of the
-previous item is tolerated. Replies are addressed to
-the requester's own system and component ids. Only mission_type MISSION is served; a request
-for fences or rally points is answered MAV_MISSION_UNSUPPORTED.
+previous item is tolerated. Replies are addressed to the requester's own system and component
+ids. Only mission_type MISSION is served; a request for fences or rally points is answered
+MAV_MISSION_UNSUPPORTED.
 
 The deprecated float MISSION_ITEM and MISSION_REQUEST are accepted too: an uploader that
 answers with MISSION_ITEM is asked for the rest with MISSION_REQUEST, and a MISSION_REQUEST on
@@ -34,7 +42,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -44,11 +52,41 @@ from auv_core.link.codec import (
     decode_mission_item_float,
     encode_mission_item,
     encode_mission_item_float,
-    mission_current,
 )
 from auv_core.mission.items import FIELD_ERRORS, MissionItem, MissionResult, Refusal, validate
 
 MissionCheck = Callable[[tuple[MissionItem, ...]], Refusal | None]
+WARNING, INFO = mavlink.MAV_SEVERITY_WARNING, mavlink.MAV_SEVERITY_INFO
+
+
+@dataclass(frozen=True)
+class MissionReplaced:
+    """An upload was accepted: ``items`` are the active mission now."""
+
+    items: tuple[MissionItem, ...]
+
+
+@dataclass(frozen=True)
+class MissionCleared:
+    """The active mission was cleared (MISSION_CLEAR_ALL, or an upload of no items)."""
+
+
+@dataclass(frozen=True)
+class CurrentSet:
+    """The ground asked for item ``seq`` (an item of the active mission) to be the current one."""
+
+    seq: int
+
+
+MissionChange = MissionReplaced | MissionCleared | CurrentSet
+Out = list[tuple[Any, Any]]  # (message, peer)
+
+
+class Handled(NamedTuple):
+    """What :meth:`MissionServer.handle` makes of one message."""
+
+    out: Out  # the replies, each with its peer
+    changes: tuple[MissionChange, ...] = ()
 
 
 @dataclass
@@ -68,9 +106,6 @@ class _Download:
     ids: tuple[int, int]
 
 
-Out = list[tuple[Any, Any]]  # (message, peer)
-
-
 class MissionServer:
     """The vehicle's mission store and protocol (module docstring)."""
 
@@ -85,11 +120,10 @@ class MissionServer:
     ) -> None:
         self.capacity, self.item_timeout_s, self.retries = capacity, item_timeout_s, retries
         self.check = check
-        self.mission: tuple[MissionItem, ...] = mission
-        self.current = 0
+        self.mission: tuple[MissionItem, ...] = mission  # what a download returns
         self.upload: _Upload | None = None
         self.download: _Download | None = None
-        self.events: list[str] = []  # what happened, for STATUSTEXT and logs
+        self.events: list[tuple[int, str]] = []  # (MAV_SEVERITY, text): for STATUSTEXT and logs
 
     @staticmethod
     def _ids(msg: Any) -> tuple[int, int]:
@@ -98,7 +132,7 @@ class MissionServer:
     @staticmethod
     def _ack(ids: tuple[int, int], result: int) -> Any:
         return mavlink.MAVLink_mission_ack_message(
-            ids[0], ids[1], result, mavlink.MAV_MISSION_TYPE_MISSION
+            ids[0], ids[1], int(result), mavlink.MAV_MISSION_TYPE_MISSION
         )
 
     @staticmethod
@@ -107,16 +141,16 @@ class MissionServer:
                 else mavlink.MAVLink_mission_request_int_message)  # fmt: skip
         return kind(ids[0], ids[1], seq, mavlink.MAV_MISSION_TYPE_MISSION)
 
-    def handle(self, msg: Any, peer: Any, now: float) -> Out:
-        """React to one ground message; return the replies, each with its peer."""
+    def handle(self, msg: Any, peer: Any, now: float) -> Handled:
+        """React to one ground message: the replies, each with its peer, and the changes."""
         kind = msg.get_type()
         ids = self._ids(msg)
         mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
         if kind in (
             "MISSION_COUNT", "MISSION_REQUEST_LIST", "MISSION_CLEAR_ALL",
         ) and mission_type != mavlink.MAV_MISSION_TYPE_MISSION:  # fmt: skip
-            return [(mavlink.MAVLink_mission_ack_message(
-                ids[0], ids[1], mavlink.MAV_MISSION_UNSUPPORTED, mission_type), peer)]  # fmt: skip
+            return Handled([(mavlink.MAVLink_mission_ack_message(
+                ids[0], ids[1], MissionResult.UNSUPPORTED, mission_type), peer)])  # fmt: skip
         if kind == "MISSION_COUNT":
             return self._start_upload(int(msg.count), ids, peer, now)
         if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
@@ -126,87 +160,93 @@ class MissionServer:
             count = mavlink.MAVLink_mission_count_message(
                 ids[0], ids[1], len(self.mission), mavlink.MAV_MISSION_TYPE_MISSION
             )
-            return [(count, peer)]
+            return Handled([(count, peer)])
         if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
             seq = int(msg.seq)
             if 0 <= seq < len(self.mission):
                 item = self.mission[seq]
                 out = encode_mission_item(item, ids) if kind == "MISSION_REQUEST_INT" else (
                     encode_mission_item_float(item, ids))  # fmt: skip
-                return [(out, peer)]
-            return [(self._ack(ids, mavlink.MAV_MISSION_INVALID_SEQUENCE), peer)]
+                return Handled([(out, peer)])
+            return Handled([(self._ack(ids, MissionResult.INVALID_SEQUENCE), peer)])
         if kind == "MISSION_ACK" and self.download is not None:
             self.download = None
-            return []
+            return Handled([])
         if kind == "MISSION_CLEAR_ALL":
-            self.mission, self.current, self.upload = (), 0, None
-            self.events.append("mission cleared")
-            return [(self._ack(ids, mavlink.MAV_MISSION_ACCEPTED), peer)]
+            self.mission, self.upload = (), None
+            self.events.append((INFO, "mission cleared"))
+            return Handled([(self._ack(ids, MissionResult.ACCEPTED), peer)], (MissionCleared(),))
         if kind == "MISSION_SET_CURRENT":
             seq = int(msg.seq)
             if not 0 <= seq < len(self.mission):
-                return [(self._ack(ids, mavlink.MAV_MISSION_INVALID_SEQUENCE), peer)]
-            self.current = seq
-            return [(mission_current(seq, len(self.mission)), peer)]
-        return []
+                return Handled([(self._ack(ids, MissionResult.INVALID_SEQUENCE), peer)])
+            return Handled([], (CurrentSet(seq),))  # the owner answers with MISSION_CURRENT
+        return Handled([])
 
-    def _start_upload(self, count: int, ids: tuple[int, int], peer: Any, now: float) -> Out:
+    def _start_upload(self, count: int, ids: tuple[int, int], peer: Any, now: float) -> Handled:
         if count > self.capacity:
-            self.events.append(f"upload of {count} items refused: capacity {self.capacity}")
-            return [(self._ack(ids, mavlink.MAV_MISSION_NO_SPACE), peer)]
+            self.events.append((INFO, f"upload of {count} items refused: capacity "
+                                      f"{self.capacity}"))  # fmt: skip
+            return Handled([(self._ack(ids, MissionResult.NO_SPACE), peer)])
         if count == 0:
-            self.mission, self.current, self.upload = (), 0, None
-            self.events.append("mission cleared (an empty upload)")
-            return [(self._ack(ids, mavlink.MAV_MISSION_ACCEPTED), peer)]
+            self.mission, self.upload = (), None
+            self.events.append((INFO, "mission cleared (an empty upload)"))
+            return Handled([(self._ack(ids, MissionResult.ACCEPTED), peer)], (MissionCleared(),))
         # A new MISSION_COUNT restarts the upload (the ground resending it, or a new one).
         self.upload = _Upload(peer, ids, count, [], now)
-        return [(self._request(ids, 0), peer)]
+        return Handled([(self._request(ids, 0), peer)])
 
-    def _item(self, msg: Any, ids: tuple[int, int], peer: Any, now: float) -> Out:
+    def _item(self, msg: Any, ids: tuple[int, int], peer: Any, now: float) -> Handled:
         up = self.upload
         if up is None or ids != up.ids:
-            return []  # not part of an upload we run: ignore, never corrupt the active one
+            return Handled([])  # not part of an upload we run: never corrupt the active one
         if getattr(msg, "mission_type", 0) != mavlink.MAV_MISSION_TYPE_MISSION:
-            return []
+            return Handled([])
         float_item = msg.get_type() == "MISSION_ITEM"
         up.float_items = float_item
         expected = len(up.items)
         seq = int(msg.seq)
         if seq != expected:
             if seq == expected - 1:
-                return []  # a duplicate of the last item: tolerated
+                return Handled([])  # a duplicate of the last item: tolerated
             up.sent_at = now
-            return [(self._request(ids, expected, float_item), peer)]  # out of order: ask again
+            # Out of order: ask again.
+            return Handled([(self._request(ids, expected, float_item), peer)])
         item = decode_mission_item_float(msg) if float_item else decode_mission_item(msg)
         result = validate(item)
         if result != MissionResult.ACCEPTED:
             self.upload = None
-            self.events.append(f"upload refused: item {seq} (MAV_MISSION_RESULT {int(result)})")
-            return [(self._ack(ids, int(result)), peer)]
+            self.events.append((WARNING, f"upload refused: item {seq} (MAV_MISSION_RESULT "
+                                         f"{int(result)})"))  # fmt: skip
+            return Handled([(self._ack(ids, result), peer)])
         up.items.append(item)
         up.retries, up.sent_at = 0, now
         if len(up.items) < up.count:
-            return [(self._request(ids, len(up.items), float_item), peer)]
+            return Handled([(self._request(ids, len(up.items), float_item), peer)])
         self.upload = None
         refusal = self.check(tuple(up.items)) if self.check is not None else None
         if refusal is not None:
-            error = int(FIELD_ERRORS.get(refusal.field, MissionResult.ERROR))
-            self.events.append(f"upload refused: {refusal.text} (MAV_MISSION_RESULT {error}); "
-                               "mission unchanged")  # fmt: skip
-            return [(self._ack(ids, error), peer)]
-        self.mission, self.current = tuple(up.items), 0
-        self.events.append(f"mission of {len(self.mission)} items accepted")
-        return [(self._ack(ids, mavlink.MAV_MISSION_ACCEPTED), peer)]
+            result = FIELD_ERRORS.get(refusal.field, MissionResult.ERROR)
+            self.events.append((WARNING, f"upload refused: {refusal.text} (MAV_MISSION_RESULT "
+                                         f"{int(result)}); mission unchanged"))  # fmt: skip
+            return Handled([(self._ack(ids, result), peer)])
+        self.mission = tuple(up.items)
+        self.events.append((INFO, f"mission of {len(self.mission)} items accepted"))
+        return Handled([(self._ack(ids, MissionResult.ACCEPTED), peer)],
+                       (MissionReplaced(self.mission),))  # fmt: skip
 
     def tick(self, now: float) -> Out:
-        """Re-request a late item; give the upload up after ``retries`` (the old mission stays)."""
+        """Re-request a late item; give the upload up after ``retries`` (the old mission stays).
+
+        Nothing changes the mission here, so only replies come back."""
         up = self.upload
         if up is None or now - up.sent_at < self.item_timeout_s:
             return []
         if up.retries >= self.retries:
             self.upload = None
-            self.events.append(f"upload timed out at item {len(up.items)}: mission unchanged")
-            return [(self._ack(up.ids, mavlink.MAV_MISSION_OPERATION_CANCELLED), up.peer)]
+            self.events.append((INFO, f"upload timed out at item {len(up.items)}: mission "
+                                      "unchanged"))  # fmt: skip
+            return [(self._ack(up.ids, MissionResult.OPERATION_CANCELLED), up.peer)]
         up.retries += 1
         up.sent_at = now
         return [(self._request(up.ids, len(up.items), up.float_items), up.peer)]
