@@ -1,4 +1,4 @@
-"""Import boundaries between the packages, checked statically with ast."""
+"""Import boundaries between the packages, checked statically with ast (one also at run time)."""
 
 from __future__ import annotations
 

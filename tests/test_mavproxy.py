@@ -233,7 +233,7 @@ def test_mavproxy_upload_comes_back_from_auv_ground_download(tmp_path: Path, fra
             pytest.xfail(
                 f"MAVProxy sends frame {frame} (MAV_FRAME_GLOBAL_RELATIVE_ALT) unconverted in "
                 "MISSION_ITEM_INT; the controller refuses it (MAV_MISSION_UNSUPPORTED_FRAME) "
-                "until auv_core/link/mission.py SUPPORTED_FRAMES includes it"
+                "until auv_core/mission/items.py SUPPORTED_FRAMES includes it"
             )
         assert outcome == ACCEPTED, ctl_log.read_text()
         assert "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in mp_log.read_text()
