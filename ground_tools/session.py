@@ -14,6 +14,7 @@ from typing import Any
 from auv_core.link.codec import TextAssembler, heartbeat
 from auv_core.link.commands import RESULT_NAMES, command_long
 from auv_core.link.endpoint import Endpoint, open_connection
+from auv_core.mission.items import DEG_E7
 
 GROUND_SYSID, GROUND_COMPID = 255, 190  # a ground control station's ids
 MODES = {"manual": 0, "stop": 0, "hold": 1, "mission": 2}
@@ -112,7 +113,7 @@ def status_fields(latest: dict[str, Any]) -> dict[str, str]:
     gpi = latest.get("GLOBAL_POSITION_INT")
     if gpi is not None:
         depth = -gpi.relative_alt / 1e3
-        out["global"] = f"{gpi.lat / 1e7:.6f}, {gpi.lon / 1e7:.6f}, depth {depth:.1f} m"
+        out["global"] = f"{gpi.lat / DEG_E7:.6f}, {gpi.lon / DEG_E7:.6f}, depth {depth:.1f} m"
         out["heading"] = f"{round(gpi.hdg / 100.0) % 360} deg"
     nav = latest.get("NAV_CONTROLLER_OUTPUT")
     if nav is not None and out.get("mode") != "MANUAL":
