@@ -1,0 +1,62 @@
+"""The named-layout helper, and the layouts built on it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from auv_core.layout import Layout
+
+TRUTH = Layout((("t", 1), ("x", 16), ("command", 4), ("tau_d", 6)))
+
+
+def test_fields_are_laid_end_to_end() -> None:
+    assert TRUTH["t"] == slice(0, 1)
+    assert TRUTH["x"] == slice(1, 17)
+    assert TRUTH["command"] == slice(17, 21)
+    assert TRUTH["tau_d"] == slice(21, 27)
+    assert TRUTH.size == 27
+    assert TRUTH.names == ("t", "x", "command", "tau_d")
+    assert TRUTH.start("tau_d") == 21 and TRUTH.width("tau_d") == 6
+    assert TRUTH.index("t") == 0
+    assert TRUTH.starts("x", "command") == (1, 17)
+    assert list(TRUTH.items()) == [("t", 1), ("x", 16), ("command", 4), ("tau_d", 6)]
+    assert "x" in TRUTH and "y" not in TRUTH
+
+
+def test_bad_tables_and_names_are_refused() -> None:
+    with pytest.raises(ValueError, match="twice"):
+        Layout((("a", 1), ("a", 2)))
+    with pytest.raises(ValueError, match="not a positive int"):
+        Layout((("a", 0),))
+    with pytest.raises(ValueError, match="not a positive int"):
+        Layout((("a", 1.5),))  # type: ignore[arg-type]
+    with pytest.raises(KeyError, match="no field 'y'"):
+        TRUTH["y"]
+    with pytest.raises(ValueError, match="not a scalar"):
+        TRUTH.index("x")
+
+
+def test_split_and_pack_round_trip() -> None:
+    rows = np.arange(3 * 27, dtype=np.float64).reshape(3, 27)
+    parts = TRUTH.split(rows)
+    assert parts["t"].shape == (3,)  # a scalar field is a column
+    np.testing.assert_array_equal(parts["t"], rows[:, 0])
+    np.testing.assert_array_equal(parts["tau_d"], rows[:, 21:])
+    assert np.shares_memory(parts["x"], rows)  # views, not copies
+    row = TRUTH.pack({name: parts[name][1] for name in TRUTH})
+    np.testing.assert_array_equal(row, rows[1])
+    with pytest.raises(ValueError, match="width 27"):
+        TRUTH.split(np.zeros(26))
+
+
+def test_pack_wants_every_field_unless_a_default_fills_them() -> None:
+    with pytest.raises(KeyError, match="no value for x, command, tau_d"):
+        TRUTH.pack({"t": 1.0})
+    with pytest.raises(KeyError, match="not fields"):
+        TRUTH.pack({"t": 1.0, "s": 2.0}, default=0.0)
+    row = TRUTH.pack({"t": 1.0, "command": [1, 2, 3, 4]}, default=0.0)
+    np.testing.assert_array_equal(row[TRUTH["command"]], [1, 2, 3, 4])
+    assert row[TRUTH["t"]][0] == 1.0 and np.all(row[TRUTH["x"]] == 0.0)
+    with pytest.raises(ValueError):
+        TRUTH.pack({"command": [1, 2, 3]}, default=0.0)  # the wrong width
