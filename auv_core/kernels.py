@@ -18,7 +18,7 @@ import numba
 import numpy as np
 
 from auv_core.hydrodynamics import added_mass_matrix, body_lift_rate_terms
-from auv_core.kinematics import FloatArray
+from auv_core.kinematics import FloatArray, rotation_nb_into
 from auv_core.params import VehicleParams
 
 # Slots of the packed parameter array.
@@ -237,30 +237,27 @@ def derivative(
     p: FloatArray,
     dx: FloatArray,
     work: FloatArray,
+    r_nb: FloatArray,
 ) -> None:
-    """Plant state derivative into ``dx`` (16,); ``work`` is (10, 6) scratch.
+    """Plant state derivative into ``dx`` (16,); ``work`` (10, 6) and ``r_nb`` (3, 3) scratch.
 
     M nu_dot = tau - tau_d - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta)
     - M_A [omega x v_c,b; 0], nu_r = nu - [R_nb^T v_c,n; 0], eta_dot = J(eta) nu.
     """
     sphi, cphi = math.sin(x[3]), math.cos(x[3])
     sth, cth = math.sin(x[4]), math.cos(x[4])
-    spsi, cpsi = math.sin(x[5]), math.cos(x[5])
     u, v, w, pr, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
-    r00, r01, r02 = cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth
-    r10, r11, r12 = spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi
-    r20, r21, r22 = -sth, cth * sphi, cth * cphi
-    dx[0] = r00 * u + r01 * v + r02 * w
-    dx[1] = r10 * u + r11 * v + r12 * w
-    dx[2] = r20 * u + r21 * v + r22 * w
+    rotation_nb_into(x[3], x[4], x[5], r_nb)
+    for i in range(3):
+        dx[i] = r_nb[i, 0] * u + r_nb[i, 1] * v + r_nb[i, 2] * w
     dx[3] = pr + (sphi * q + cphi * r) * sth / cth
     dx[4] = cphi * q - sphi * r
     dx[5] = (sphi * q + cphi * r) / cth
 
-    # Current in body axes and the relative velocity.
-    vc0 = r00 * current_n[0] + r10 * current_n[1] + r20 * current_n[2]
-    vc1 = r01 * current_n[0] + r11 * current_n[1] + r21 * current_n[2]
-    vc2 = r02 * current_n[0] + r12 * current_n[1] + r22 * current_n[2]
+    # Current in body axes (R_nb^T v_c,n) and the relative velocity.
+    vc0 = r_nb[0, 0] * current_n[0] + r_nb[1, 0] * current_n[1] + r_nb[2, 0] * current_n[2]
+    vc1 = r_nb[0, 1] * current_n[0] + r_nb[1, 1] * current_n[1] + r_nb[2, 1] * current_n[2]
+    vc2 = r_nb[0, 2] * current_n[0] + r_nb[1, 2] * current_n[1] + r_nb[2, 2] * current_n[2]
     nu = x[6:12]
     nu_r = work[0]
     nu_r[0], nu_r[1], nu_r[2] = u - vc0, v - vc1, w - vc2
@@ -330,21 +327,22 @@ def rk4(
     xs = np.empty(N_STATE)
     tau_d = np.empty(6)
     work = np.empty((10, 6))
+    r_nb = np.empty((3, 3))
     for s in range(n_sub):
         t = t0 + s * h
         disturbance(t, dcoef, dhold, dseed, tau_d)
-        derivative(x, targets, tau_d, current_n, p, k1, work)
+        derivative(x, targets, tau_d, current_n, p, k1, work, r_nb)
         for i in range(N_STATE):
             xs[i] = x[i] + 0.5 * h * k1[i]
         disturbance(t + 0.5 * h, dcoef, dhold, dseed, tau_d)
-        derivative(xs, targets, tau_d, current_n, p, k2, work)
+        derivative(xs, targets, tau_d, current_n, p, k2, work, r_nb)
         for i in range(N_STATE):
             xs[i] = x[i] + 0.5 * h * k2[i]
-        derivative(xs, targets, tau_d, current_n, p, k3, work)
+        derivative(xs, targets, tau_d, current_n, p, k3, work, r_nb)
         for i in range(N_STATE):
             xs[i] = x[i] + h * k3[i]
         disturbance(t + h, dcoef, dhold, dseed, tau_d)
-        derivative(xs, targets, tau_d, current_n, p, k4, work)
+        derivative(xs, targets, tau_d, current_n, p, k4, work, r_nb)
         for i in range(N_STATE):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return x

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -44,18 +45,32 @@ def ssa(angle: float | FloatArray) -> float | FloatArray:
     return wrapped
 
 
-def rotation_nb(phi: float, theta: float, psi: float) -> FloatArray:
-    """J_1(eta) = R_nb, body-to-NED rotation (paper eq. 16, Fossen eq. 2.18). Shape (3, 3)."""
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def rotation_nb_into(phi: float, theta: float, psi: float, out: FloatArray) -> None:
+    """J_1(eta) = R_nb into ``out`` (3, 3): body to NED (paper eq. 16, Fossen eq. 2.18).
+
+    The one implementation: the plant's and the controller's compiled kernels call it, and
+    :func:`rotation_nb` wraps it for numpy code.
+    """
     cphi, sphi = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
     cpsi, spsi = math.cos(psi), math.sin(psi)
-    return np.array(
-        [
-            [cpsi * cth, -spsi * cphi + cpsi * sth * sphi, spsi * sphi + cpsi * cphi * sth],
-            [spsi * cth, cpsi * cphi + sphi * sth * spsi, -cpsi * sphi + sth * spsi * cphi],
-            [-sth, cth * sphi, cth * cphi],
-        ]
-    )
+    out[0, 0] = cpsi * cth
+    out[0, 1] = -spsi * cphi + cpsi * sth * sphi
+    out[0, 2] = spsi * sphi + cpsi * cphi * sth
+    out[1, 0] = spsi * cth
+    out[1, 1] = cpsi * cphi + sphi * sth * spsi
+    out[1, 2] = -cpsi * sphi + sth * spsi * cphi
+    out[2, 0] = -sth
+    out[2, 1] = cth * sphi
+    out[2, 2] = cth * cphi
+
+
+def rotation_nb(phi: float, theta: float, psi: float) -> FloatArray:
+    """J_1(eta) = R_nb, body-to-NED rotation (:func:`rotation_nb_into`). Shape (3, 3)."""
+    out = np.empty((3, 3))
+    rotation_nb_into(float(phi), float(theta), float(psi), out)
+    return out
 
 
 def euler_rate_matrix(phi: float, theta: float) -> FloatArray:

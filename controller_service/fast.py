@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from auv_core import kernels
 from auv_core.fractional import FastFractional, soe_step
-from auv_core.kinematics import FloatArray
+from auv_core.kinematics import FloatArray, rotation_nb_into
 from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample, tangent_angles
 from controller_service.allocation import servo_constants
@@ -186,19 +186,8 @@ def _outer(
     dt = cfg[C_DT]
     sphi, cphi = math.sin(eta[3]), math.cos(eta[3])
     sth, cth = math.sin(eta[4]), math.cos(eta[4])
-    spsi, cpsi = math.sin(eta[5]), math.cos(eta[5])
     r = np.empty((3, 3))
-    r[0, 0], r[0, 1], r[0, 2] = (
-        cpsi * cth,
-        -spsi * cphi + cpsi * sth * sphi,
-        spsi * sphi + cpsi * cphi * sth,
-    )
-    r[1, 0], r[1, 1], r[1, 2] = (
-        spsi * cth,
-        cpsi * cphi + sphi * sth * spsi,
-        -cpsi * sphi + sth * spsi * cphi,
-    )
-    r[2, 0], r[2, 1], r[2, 2] = -sth, cth * sphi, cth * cphi
+    rotation_nb_into(eta[3], eta[4], eta[5], r)
     corr = np.empty(3)
     corr_dot = np.empty(3)
     depth_integral = st[S_INT + 2]
