@@ -3,11 +3,16 @@
 The same physics as :mod:`auv_core.hydrodynamics`, written out scalar by scalar and compiled
 with numba (cached on disk, so only the first run on a machine pays the compile). The tests
 check every kernel against the matrix reference. Parameters travel as one flat float64 array
-built by :func:`pack_params`; the ``P_*`` constants name its slots.
+built by :func:`pack_params`, laid out by :data:`PARAMS`; the ``P_*`` constants, its slots taken
+from that table, are what the kernels read (numba freezes module-level ints as constants).
 
-Plant state vector ``x`` (16,): eta[0:6], nu[6:12], thrust_N[12], rudder_rad[13],
-shifter_m[14], roll_mass_rad[15]. Actuator targets (4,): thrust_N, rudder_rad, shifter_m,
-roll_mass_rad, already within limits.
+numba's disk cache is keyed by each function's own file: a kernel in another module that
+reads these constants or calls these kernels is not recompiled when this file changes, so
+clear the ``__pycache__`` ``*.nbi``/``*.nbc`` files after changing a layout here.
+
+Plant state vector ``x`` (:data:`STATE`, 16): eta (6), nu (6), thrust_N, rudder_rad, shifter_m,
+roll_mass_rad. Actuator targets (4,): thrust_N, rudder_rad, shifter_m, roll_mass_rad, already
+within limits.
 """
 
 from __future__ import annotations
@@ -19,29 +24,61 @@ import numpy as np
 
 from auv_core.hydrodynamics import added_mass_matrix, body_lift_rate_terms
 from auv_core.kinematics import FloatArray, rotation_nb_into
+from auv_core.layout import Layout
 from auv_core.params import VehicleParams
 
-# Slots of the packed parameter array.
-P_MINV = 0  # 36: M^-1, row-major
-P_MA = 36  # 36: M_A, row-major
-P_MASS = 72
-P_IXX, P_IYY, P_IZZ = 73, 74, 75
-P_RG = 76  # 3: nominal CG
-P_RB = 79  # 3: CB
-P_W, P_B = 82, 83
-P_XU, P_YV, P_ZW, P_KP, P_MQ, P_NR = 84, 85, 86, 87, 88, 89
-P_XUU, P_YVV, P_ZWW, P_KPP, P_MQQ, P_NRR = 90, 91, 92, 93, 94, 95
-P_NVV, P_MWW, P_YRR, P_ZQQ = 96, 97, 98, 99
-P_YUV, P_YUR, P_NUV, P_NUR = 100, 101, 102, 103  # horizontal lift (body)
-P_ZUW, P_ZUQ, P_MUW, P_MUQ = 104, 105, 106, 107  # vertical lift (body + wing)
-P_T_FWD, P_T_REV, P_K_PER_T, P_T_TAU = 108, 109, 110, 111
-P_D_MAX, P_Y_UUD, P_D_LEVER, P_X_UUDD, P_D_RATE, P_D_BW = 112, 113, 114, 115, 116, 117
-P_S_MASS, P_S_STROKE, P_S_RATE, P_S_BW = 118, 119, 120, 121
-P_R_MOMENT, P_R_MAX, P_R_RATE, P_R_BW = 122, 123, 124, 125
-N_PARAMS = 126
+#: The packed parameter array: (name, width) in storage order; ``P_*`` are the slots kernels read.
+PARAMS = Layout(
+    (
+        ("m_inv", 36), ("m_a", 36),  # M^-1 and M_A, row-major
+        ("mass", 1), ("ixx", 1), ("iyy", 1), ("izz", 1),
+        ("r_g", 3), ("r_b", 3),  # nominal CG, CB
+        ("weight", 1), ("buoyancy", 1),
+        ("x_u", 1), ("y_v", 1), ("z_w", 1), ("k_p", 1), ("m_q", 1), ("n_r", 1),
+        ("x_uu", 1), ("y_vv", 1), ("z_ww", 1), ("k_pp", 1), ("m_qq", 1), ("n_rr", 1),
+        ("n_vv", 1), ("m_ww", 1), ("y_rr", 1), ("z_qq", 1),
+        ("y_uv", 1), ("y_ur", 1), ("n_uv", 1), ("n_ur", 1),  # horizontal lift (body)
+        ("z_uw", 1), ("z_uq", 1), ("m_uw", 1), ("m_uq", 1),  # vertical lift (body + wing)
+        ("thrust_fwd", 1), ("thrust_rev", 1), ("k_per_t", 1), ("thrust_tau", 1),
+        ("rudder_max", 1), ("y_uud", 1), ("rudder_lever", 1), ("x_uudd", 1),
+        ("rudder_rate", 1), ("rudder_bw", 1),
+        ("shifter_mass", 1), ("shifter_stroke", 1), ("shifter_rate", 1), ("shifter_bw", 1),
+        ("roll_moment", 1), ("roll_max", 1), ("roll_rate", 1), ("roll_bw", 1),
+    )
+)  # fmt: skip
+P_MINV, P_MA, P_MASS, P_IXX, P_IYY, P_IZZ, P_RG, P_RB, P_W, P_B = PARAMS.starts(
+    "m_inv", "m_a", "mass", "ixx", "iyy", "izz", "r_g", "r_b", "weight", "buoyancy"
+)
+P_XU, P_YV, P_ZW, P_KP, P_MQ, P_NR = PARAMS.starts("x_u", "y_v", "z_w", "k_p", "m_q", "n_r")
+P_XUU, P_YVV, P_ZWW, P_KPP, P_MQQ, P_NRR = PARAMS.starts(
+    "x_uu", "y_vv", "z_ww", "k_pp", "m_qq", "n_rr"
+)
+P_NVV, P_MWW, P_YRR, P_ZQQ = PARAMS.starts("n_vv", "m_ww", "y_rr", "z_qq")
+P_YUV, P_YUR, P_NUV, P_NUR = PARAMS.starts("y_uv", "y_ur", "n_uv", "n_ur")
+P_ZUW, P_ZUQ, P_MUW, P_MUQ = PARAMS.starts("z_uw", "z_uq", "m_uw", "m_uq")
+P_T_FWD, P_T_REV, P_K_PER_T, P_T_TAU = PARAMS.starts(
+    "thrust_fwd", "thrust_rev", "k_per_t", "thrust_tau"
+)
+P_D_MAX, P_Y_UUD, P_D_LEVER, P_X_UUDD, P_D_RATE, P_D_BW = PARAMS.starts(
+    "rudder_max", "y_uud", "rudder_lever", "x_uudd", "rudder_rate", "rudder_bw"
+)
+P_S_MASS, P_S_STROKE, P_S_RATE, P_S_BW = PARAMS.starts(
+    "shifter_mass", "shifter_stroke", "shifter_rate", "shifter_bw"
+)
+P_R_MOMENT, P_R_MAX, P_R_RATE, P_R_BW = PARAMS.starts(
+    "roll_moment", "roll_max", "roll_rate", "roll_bw"
+)
+N_PARAMS = PARAMS.size
 
-N_STATE = 16
-X_THRUST, X_RUDDER, X_SHIFTER, X_ROLLMASS = 12, 13, 14, 15
+#: The plant state vector x (module docstring).
+STATE = Layout(
+    (("eta", 6), ("nu", 6), ("thrust", 1), ("rudder", 1), ("shifter", 1), ("roll_mass", 1))
+)
+N_STATE = STATE.size
+X_ETA, X_NU = STATE.starts("eta", "nu")
+X_THRUST, X_RUDDER, X_SHIFTER, X_ROLLMASS = STATE.starts("thrust", "rudder", "shifter", "roll_mass")
+ETA, NU = STATE["eta"], STATE["nu"]  # slices, for kernels and readers of x
+ACTUATORS = slice(X_THRUST, X_ROLLMASS + 1)  # the four actuator positions, in command order
 
 # Disturbance coefficient columns, one row per DOF: D_i(t) = gain * (a_sin sin(w_sin t +
 # ph_sin) + a_cos cos(w_cos t + ph_cos) + offset + rand_amp * U_i(k)), U uniform on [-1, 1).
@@ -53,58 +90,37 @@ _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
 
 def pack_params(p: VehicleParams) -> FloatArray:
-    """Flatten ``p`` into the array layout the kernels read. Shape (N_PARAMS,)."""
-    out = np.zeros(N_PARAMS)
-    out[P_MINV : P_MINV + 36] = np.asarray(p.mass_matrix_inv).ravel()
-    out[P_MA : P_MA + 36] = added_mass_matrix(p).ravel()
-    rb = p.rigid_body
-    out[P_MASS] = rb.mass_kg
-    out[P_IXX], out[P_IYY], out[P_IZZ] = rb.Ixx_kg_m2, rb.Iyy_kg_m2, rb.Izz_kg_m2
-    out[P_RG : P_RG + 3] = rb.r_g_m
-    out[P_RB : P_RB + 3] = rb.r_b_m
-    out[P_W], out[P_B] = rb.weight_N, rb.buoyancy_N
-    lin, quad = p.linear, p.quadratic
-    out[P_XU : P_NR + 1] = [lin.X_u, lin.Y_v, lin.Z_w, lin.K_p, lin.M_q, lin.N_r]
-    out[P_XUU : P_NRR + 1] = [
-        quad.X_uabsu,
-        quad.Y_vabsv,
-        quad.Z_wabsw,
-        quad.K_pabsp,
-        quad.M_qabsq,
-        quad.N_rabsr,
-    ]
-    out[P_NVV : P_ZQQ + 1] = [quad.N_vabsv, quad.M_wabsw, quad.Y_rabsr, quad.Z_qabsq]
+    """Flatten ``p`` into the array the kernels read (:data:`PARAMS`). Shape (N_PARAMS,)."""
+    rb, lin, quad = p.rigid_body, p.linear, p.quadratic
     y_ur, n_ur, z_uq_b, m_uq_b = body_lift_rate_terms(p)
     body, wing = p.body_lift, p.wing_lift
-    out[P_YUV : P_NUR + 1] = [body.Y_uv, y_ur, body.N_uv, n_ur]
-    out[P_ZUW : P_MUQ + 1] = [
-        body.Z_uw + wing.Z_uw,
-        z_uq_b + wing.Z_uq,
-        body.M_uw + wing.M_uw,
-        m_uq_b + wing.M_uq,
-    ]
     pr, rd, ps, rm = p.propeller, p.rudder, p.pitch_shifter, p.roll_masses
-    out[P_T_FWD : P_T_TAU + 1] = [
-        pr.thrust_forward_max_N,
-        pr.thrust_reverse_max_N,
-        pr.roll_torque_per_thrust_m,
-        pr.time_constant_s,
-    ]
-    out[P_D_MAX : P_D_BW + 1] = [
-        rd.angle_max_rad,
-        rd.Y_uudelta,
-        rd.lever_m,
-        rd.X_uudeltadelta,
-        rd.rate_max_rad_s,
-        rd.bandwidth_rad_s,
-    ]
-    out[P_S_MASS : P_S_BW + 1] = [ps.mass_kg, ps.stroke_m, ps.rate_max_m_s, ps.bandwidth_rad_s]
-    out[P_R_MOMENT : P_R_BW + 1] = [
-        rm.count * rm.mass_kg * rm.eccentricity_m,
-        rm.angle_max_rad,
-        rm.rate_max_rad_s,
-        rm.bandwidth_rad_s,
-    ]
+    out = PARAMS.pack(
+        {
+            "m_inv": np.asarray(p.mass_matrix_inv).ravel(),
+            "m_a": added_mass_matrix(p).ravel(),
+            "mass": rb.mass_kg, "ixx": rb.Ixx_kg_m2, "iyy": rb.Iyy_kg_m2, "izz": rb.Izz_kg_m2,
+            "r_g": rb.r_g_m, "r_b": rb.r_b_m, "weight": rb.weight_N, "buoyancy": rb.buoyancy_N,
+            "x_u": lin.X_u, "y_v": lin.Y_v, "z_w": lin.Z_w,
+            "k_p": lin.K_p, "m_q": lin.M_q, "n_r": lin.N_r,
+            "x_uu": quad.X_uabsu, "y_vv": quad.Y_vabsv, "z_ww": quad.Z_wabsw,
+            "k_pp": quad.K_pabsp, "m_qq": quad.M_qabsq, "n_rr": quad.N_rabsr,
+            "n_vv": quad.N_vabsv, "m_ww": quad.M_wabsw, "y_rr": quad.Y_rabsr, "z_qq": quad.Z_qabsq,
+            "y_uv": body.Y_uv, "y_ur": y_ur, "n_uv": body.N_uv, "n_ur": n_ur,
+            "z_uw": body.Z_uw + wing.Z_uw, "z_uq": z_uq_b + wing.Z_uq,
+            "m_uw": body.M_uw + wing.M_uw, "m_uq": m_uq_b + wing.M_uq,
+            "thrust_fwd": pr.thrust_forward_max_N, "thrust_rev": pr.thrust_reverse_max_N,
+            "k_per_t": pr.roll_torque_per_thrust_m, "thrust_tau": pr.time_constant_s,
+            "rudder_max": rd.angle_max_rad, "y_uud": rd.Y_uudelta, "rudder_lever": rd.lever_m,
+            "x_uudd": rd.X_uudeltadelta, "rudder_rate": rd.rate_max_rad_s,
+            "rudder_bw": rd.bandwidth_rad_s,
+            "shifter_mass": ps.mass_kg, "shifter_stroke": ps.stroke_m,
+            "shifter_rate": ps.rate_max_m_s, "shifter_bw": ps.bandwidth_rad_s,
+            "roll_moment": rm.count * rm.mass_kg * rm.eccentricity_m,
+            "roll_max": rm.angle_max_rad, "roll_rate": rm.rate_max_rad_s,
+            "roll_bw": rm.bandwidth_rad_s,
+        }
+    )  # fmt: skip
     out.setflags(write=False)
     return out
 
@@ -244,21 +260,21 @@ def derivative(
     M nu_dot = tau - tau_d - C_RB(nu) nu - C_A(nu_r) nu_r - D(nu_r) nu_r - g(eta)
     - M_A [omega x v_c,b; 0], nu_r = nu - [R_nb^T v_c,n; 0], eta_dot = J(eta) nu.
     """
-    sphi, cphi = math.sin(x[3]), math.cos(x[3])
-    sth, cth = math.sin(x[4]), math.cos(x[4])
-    u, v, w, pr, q, r = x[6], x[7], x[8], x[9], x[10], x[11]
-    rotation_nb_into(x[3], x[4], x[5], r_nb)
+    eta, nu = x[ETA], x[NU]
+    sphi, cphi = math.sin(eta[3]), math.cos(eta[3])
+    sth, cth = math.sin(eta[4]), math.cos(eta[4])
+    u, v, w, pr, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
+    rotation_nb_into(eta[3], eta[4], eta[5], r_nb)
     for i in range(3):
-        dx[i] = r_nb[i, 0] * u + r_nb[i, 1] * v + r_nb[i, 2] * w
-    dx[3] = pr + (sphi * q + cphi * r) * sth / cth
-    dx[4] = cphi * q - sphi * r
-    dx[5] = (sphi * q + cphi * r) / cth
+        dx[X_ETA + i] = r_nb[i, 0] * u + r_nb[i, 1] * v + r_nb[i, 2] * w
+    dx[X_ETA + 3] = pr + (sphi * q + cphi * r) * sth / cth
+    dx[X_ETA + 4] = cphi * q - sphi * r
+    dx[X_ETA + 5] = (sphi * q + cphi * r) / cth
 
     # Current in body axes (R_nb^T v_c,n) and the relative velocity.
     vc0 = r_nb[0, 0] * current_n[0] + r_nb[1, 0] * current_n[1] + r_nb[2, 0] * current_n[2]
     vc1 = r_nb[0, 1] * current_n[0] + r_nb[1, 1] * current_n[1] + r_nb[2, 1] * current_n[2]
     vc2 = r_nb[0, 2] * current_n[0] + r_nb[1, 2] * current_n[1] + r_nb[2, 2] * current_n[2]
-    nu = x[6:12]
     nu_r = work[0]
     nu_r[0], nu_r[1], nu_r[2] = u - vc0, v - vc1, w - vc2
     nu_r[3], nu_r[4], nu_r[5] = pr, q, r
@@ -281,7 +297,7 @@ def derivative(
     coriolis_rigid_body_force(nu, p, f_crb)
     coriolis_added_force(nu_r, p, f_ca)
     damping_force(nu_r, p, f_d)
-    restoring(x[0:6], r_g, p, f_g)
+    restoring(eta, r_g, p, f_g)
 
     # d/dt (v_c,b) = -omega x v_c,b, so nu_r_dot = nu_dot + [omega x v_c,b; 0].
     wv = work[7]
@@ -296,7 +312,7 @@ def derivative(
         acc = 0.0
         for j in range(6):
             acc += p[P_MINV + 6 * i + j] * rhs[j]
-        dx[6 + i] = acc
+        dx[X_NU + i] = acc
 
     dx[X_THRUST] = (targets[0] - thrust) / p[P_T_TAU]
     dx[X_RUDDER] = _servo(targets[1], delta, p[P_D_BW], p[P_D_RATE])

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from auv_core import kernels
 from auv_core.layout import Layout
+from auv_core.params import load_vehicle_params
 
 TRUTH = Layout((("t", 1), ("x", 16), ("command", 4), ("tau_d", 6)))
 
@@ -60,3 +62,17 @@ def test_pack_wants_every_field_unless_a_default_fills_them() -> None:
     assert row[TRUTH["t"]][0] == 1.0 and np.all(row[TRUTH["x"]] == 0.0)
     with pytest.raises(ValueError):
         TRUTH.pack({"command": [1, 2, 3]}, default=0.0)  # the wrong width
+
+
+def test_the_packed_parameters_hold_the_vehicle_by_name() -> None:
+    p = load_vehicle_params()
+    packed = kernels.pack_params(p)
+    assert packed.shape == (kernels.PARAMS.size,)
+    named = kernels.PARAMS.split(packed)
+    np.testing.assert_array_equal(named["m_inv"].reshape(6, 6), p.mass_matrix_inv)
+    np.testing.assert_array_equal(named["r_g"], p.rigid_body.r_g_m)
+    assert named["mass"] == p.rigid_body.mass_kg
+    assert named["rudder_lever"] == p.rudder.lever_m
+    assert packed[kernels.P_D_LEVER] == p.rudder.lever_m  # the kernels' constants agree
+    assert kernels.STATE.size == kernels.N_STATE == 16
+    assert kernels.STATE["nu"] == kernels.NU == slice(6, 12)

@@ -168,19 +168,14 @@ def test_restoring_is_gradient_of_potential() -> None:
 
 
 def _random_state(rng: np.random.Generator) -> np.ndarray:
-    x = np.zeros(16)
-    x[0:3] = rng.uniform(-20, 20, 3)
-    x[3] = rng.uniform(-1.0, 1.0)
-    x[4] = rng.uniform(-1.0, 1.0)
-    x[5] = rng.uniform(-math.pi, math.pi)
-    x[6] = rng.uniform(-0.5, 2.0)
-    x[7:9] = rng.uniform(-0.4, 0.4, 2)
-    x[9:12] = rng.uniform(-0.5, 0.5, 3)
-    x[12] = rng.uniform(-100, 100)
-    x[13] = rng.uniform(-0.7, 0.7)
-    x[14] = rng.uniform(-0.2, 0.2)
-    x[15] = rng.uniform(-0.53, 0.53)
-    return x
+    eta = np.concatenate([rng.uniform(-20, 20, 3), rng.uniform(-1.0, 1.0, 2),
+                          [rng.uniform(-math.pi, math.pi)]])  # fmt: skip
+    nu = np.concatenate([[rng.uniform(-0.5, 2.0)], rng.uniform(-0.4, 0.4, 2),
+                         rng.uniform(-0.5, 0.5, 3)])  # fmt: skip
+    return kernels.STATE.pack(
+        {"eta": eta, "nu": nu, "thrust": rng.uniform(-100, 100), "rudder": rng.uniform(-0.7, 0.7),
+         "shifter": rng.uniform(-0.2, 0.2), "roll_mass": rng.uniform(-0.53, 0.53)}
+    )  # fmt: skip
 
 
 @pytest.mark.parametrize("n_sub", [1, 3])

@@ -10,6 +10,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from auv_core import hydrodynamics as hd
+from auv_core.kernels import ACTUATORS, ETA, NU
 from auv_core.kinematics import rotation_nb
 from auv_core.params import VehicleParams, load_vehicle_params
 from vehicle_sim import plant
@@ -43,8 +44,8 @@ def _undamped(p: VehicleParams) -> VehicleParams:
 def _state_at_targets(eta, nu, cmd, p: VehicleParams) -> PlantState:
     """A state whose actuators already sit at the command's set-points."""
     x = np.zeros(16)
-    x[0:6], x[6:12] = eta, nu
-    x[12:16] = targets_from_command(np.asarray(cmd, dtype=float), p)
+    x[ETA], x[NU] = eta, nu
+    x[ACTUATORS] = targets_from_command(np.asarray(cmd, dtype=float), p)
     x.setflags(write=False)
     c = np.array(cmd, dtype=float)
     c.setflags(write=False)
@@ -65,7 +66,7 @@ def test_kinetic_energy_never_increases_without_restoring() -> None:
         plant.initial_state(ETA0, NU0), ZERO, t0=0.0, duration=60.0, dt=0.01,
         params=p, disturbance=NONE,
     )  # fmt: skip
-    energy = np.array([hd.kinetic_energy(p, x[6:12]) for x in xs])
+    energy = np.array([hd.kinetic_energy(p, x[NU]) for x in xs])
     e0 = energy[0]
     assert e0 > 10.0
     increase = np.diff(energy)
@@ -79,8 +80,8 @@ def test_mechanical_energy_never_increases_shipped() -> None:
         plant.initial_state(ETA0, NU0), ZERO, t0=0.0, duration=60.0, dt=0.01,
         params=p, disturbance=NONE,
     )  # fmt: skip
-    kinetic = np.array([hd.kinetic_energy(p, x[6:12]) for x in xs])
-    potential = np.array([hd.potential_energy(p, x[0:6]) for x in xs])
+    kinetic = np.array([hd.kinetic_energy(p, x[NU]) for x in xs])
+    potential = np.array([hd.potential_energy(p, x[ETA]) for x in xs])
     total = kinetic + potential
     e0 = abs(total[0])
     assert e0 > 10.0
@@ -99,8 +100,8 @@ def test_shipped_vehicle_at_rest_stays_at_rest() -> None:
         plant.initial_state(), ZERO, t0=0.0, duration=100.0, dt=0.01,
         params=P, disturbance=NONE,
     )  # fmt: skip
-    assert np.max(np.abs(xs[:, 0:6])) < 1e-12, np.max(np.abs(xs[:, 0:6]), axis=0)
-    assert np.max(np.abs(xs[:, 6:12])) < 1e-12, np.max(np.abs(xs[:, 6:12]), axis=0)
+    assert np.max(np.abs(xs[:, ETA])) < 1e-12, np.max(np.abs(xs[:, ETA]), axis=0)
+    assert np.max(np.abs(xs[:, NU])) < 1e-12, np.max(np.abs(xs[:, NU]), axis=0)
 
 
 def test_neutral_vehicle_at_rest_stays_at_rest() -> None:
@@ -110,7 +111,7 @@ def test_neutral_vehicle_at_rest_stays_at_rest() -> None:
         plant.initial_state(), ZERO, t0=0.0, duration=100.0, dt=0.01,
         params=p, disturbance=NONE,
     )  # fmt: skip
-    assert np.max(np.abs(xs[:, 0:12])) < 1e-12
+    assert np.max(np.abs(xs[:, ETA])) < 1e-12 and np.max(np.abs(xs[:, NU])) < 1e-12
 
 
 def test_shipped_file_is_neutrally_buoyant() -> None:
@@ -241,11 +242,12 @@ def test_rk4_fourth_order_convergence() -> None:
             s0, cmd, t0=0.0, duration=duration, dt=dt, params=P, disturbance=dist,
             max_substep=dt,
         )  # fmt: skip
-        finals[dt] = final.x[:12]
+        finals[dt] = np.concatenate([final.eta, final.nu])
         # Servos never move: the actuator states stay at their targets.
-        np.testing.assert_array_equal(xs[:, 12:16], np.broadcast_to(s0.x[12:16], (len(xs), 4)))
+        np.testing.assert_array_equal(xs[:, ACTUATORS],
+                                      np.broadcast_to(s0.x[ACTUATORS], (len(xs), 4)))  # fmt: skip
         if dt == 0.0025:
-            nu = xs[1:, 6:12]
+            nu = xs[1:, NU]
             assert np.all(np.sign(nu) == np.sign(nu[-1])), "a velocity changed sign"
             assert np.all(np.abs(nu[-1]) > 1e-3)
     ref = finals[0.0025]

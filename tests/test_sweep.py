@@ -166,20 +166,20 @@ def test_start_generators_give_the_expected_state(
     entry: Any, scenario: int, subcase: int, eta: tuple[float, ...], nu: tuple[float, ...]
 ) -> None:
     (point,) = _sweep({"initial_state": [entry], "subcase": [subcase]}, scenario=scenario).points
-    x = initial_state(point.initial, point.scenario, point.subcase).x[0:12]
-    np.testing.assert_allclose(x[0:5], eta[0:5], rtol=0.0, atol=1e-12)
+    state = initial_state(point.initial, point.scenario, point.subcase)
+    np.testing.assert_allclose(state.eta[0:5], eta[0:5], rtol=0.0, atol=1e-12)
     # Heading wraps to [-pi, pi]; at exactly +-pi either sign is the same heading.
-    assert -math.pi <= x[5] <= math.pi
-    assert math.remainder(x[5] - eta[5], 2.0 * math.pi) == pytest.approx(0.0, abs=1e-12)
-    np.testing.assert_allclose(x[6:12], nu, rtol=0.0, atol=1e-12)
-    assert runner.flat_axes(point)["initial_state"] == [float(v) for v in x]
+    assert -math.pi <= state.eta[5] <= math.pi
+    assert math.remainder(state.eta[5] - eta[5], 2.0 * math.pi) == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(state.nu, nu, rtol=0.0, atol=1e-12)
+    assert runner.flat_axes(point)["initial_state"] == [float(v) for v in (*state.eta, *state.nu)]
 
 
 def test_moving_start_moves_with_the_reference() -> None:
     (point,) = _sweep({"initial_state": ["on_reference_moving"]}).points
-    x = initial_state(point.initial, point.scenario, point.subcase).x
+    state = initial_state(point.initial, point.scenario, point.subcase)
     # v_n = J(eta) nu of the start is the helix velocity (R w, 0, v_z) at t = 0.
-    np.testing.assert_allclose(eta_dot(x[0:6], x[6:12])[0:3], (1.0, 0.0, 0.1), atol=1e-12)
+    np.testing.assert_allclose(eta_dot(state.eta, state.nu)[0:3], (1.0, 0.0, 0.1), atol=1e-12)
 
 
 def test_command_line_starts_and_factors() -> None:

@@ -46,12 +46,17 @@ class PlantState:
     @property
     def eta(self) -> FloatArray:
         """[x, y, z, phi, theta, psi] (m, rad), NED. Read-only view, shape (6,)."""
-        return self.x[0:6]
+        return self.x[kernels.ETA]
 
     @property
     def nu(self) -> FloatArray:
         """[u, v, w, p, q, r] (m/s, rad/s), body FRD. Read-only view, shape (6,)."""
-        return self.x[6:12]
+        return self.x[kernels.NU]
+
+    @property
+    def actuators(self) -> FloatArray:
+        """[thrust_N, rudder_rad, shifter_m, roll_mass_rad]: the actuator positions. View, (4,)."""
+        return self.x[kernels.ACTUATORS]
 
     @property
     def thrust_N(self) -> float:
@@ -80,7 +85,7 @@ def initial_state(
         raise ValueError("initial eta and nu must be finite")
     check_pitch(float(eta_a[4]))
     x = np.zeros(kernels.N_STATE)
-    x[0:6], x[6:12] = eta_a, nu_a
+    x[kernels.ETA], x[kernels.NU] = eta_a, nu_a
     return PlantState(x=_frozen(x, (kernels.N_STATE,)))
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from auv_core import hydrodynamics as hd
+from auv_core.kernels import ACTUATORS, ETA, N_STATE, NU, X_ROLLMASS, X_RUDDER, X_SHIFTER, X_THRUST
 from auv_core.kinematics import FloatArray, jacobian, rotation_nb
 from auv_core.params import VehicleParams
 from vehicle_sim.disturbances import Disturbance
@@ -22,8 +23,8 @@ def derivative(
     x: FloatArray, targets: FloatArray, t: float, p: VehicleParams, dist: Disturbance
 ) -> FloatArray:
     """State derivative (16,) for state ``x`` (16,) and physical ``targets`` (4,)."""
-    eta, nu = x[0:6], x[6:12]
-    thrust, delta, shifter, roll = x[12:16]
+    eta, nu = x[ETA], x[NU]
+    thrust, delta, shifter, roll = x[ACTUATORS]
     r_nb = rotation_nb(eta[3], eta[4], eta[5])
     v_cb = r_nb.T @ dist.current_n
     nu_r = nu - np.concatenate([v_cb, np.zeros(3)])
@@ -52,14 +53,14 @@ def derivative(
         - hd.restoring(p, eta, r_g)
         + hd.added_mass_matrix(p) @ nu_c_dot
     )
-    dx = np.empty(16)
-    dx[0:6] = jacobian(eta) @ nu
-    dx[6:12] = np.linalg.solve(hd.mass_matrix(p), rhs)
-    dx[12] = (targets[0] - thrust) / p.propeller.time_constant_s
-    dx[13] = _servo(targets[1], delta, rd.bandwidth_rad_s, rd.rate_max_rad_s)
+    dx = np.empty(N_STATE)
+    dx[ETA] = jacobian(eta) @ nu
+    dx[NU] = np.linalg.solve(hd.mass_matrix(p), rhs)
+    dx[X_THRUST] = (targets[0] - thrust) / p.propeller.time_constant_s
+    dx[X_RUDDER] = _servo(targets[1], delta, rd.bandwidth_rad_s, rd.rate_max_rad_s)
     ps, rm = p.pitch_shifter, p.roll_masses
-    dx[14] = _servo(targets[2], shifter, ps.bandwidth_rad_s, ps.rate_max_m_s)
-    dx[15] = _servo(targets[3], roll, rm.bandwidth_rad_s, rm.rate_max_rad_s)
+    dx[X_SHIFTER] = _servo(targets[2], shifter, ps.bandwidth_rad_s, ps.rate_max_m_s)
+    dx[X_ROLLMASS] = _servo(targets[3], roll, rm.bandwidth_rad_s, rm.rate_max_rad_s)
     return dx
 
 

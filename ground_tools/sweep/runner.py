@@ -97,7 +97,7 @@ def _start_vector(point: Point) -> list[float]:
     from ground_tools.sweep.setup import initial_state
 
     state = initial_state(point.initial, point.scenario, point.subcase)
-    return [float(v) for v in state.x[0:12]]
+    return [float(v) for v in (*state.eta, *state.nu)]
 
 
 # --- the output folder ---------------------------------------------------------------------
