@@ -101,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
     from auv_core.link.endpoint import parse_address
     from auv_core.trajectories import scenario_reference
     from controller_service.config import load_gains
-    from controller_service.fast import make_controller
+    from controller_service.controller import make_controller
     from controller_service.mission import DEFAULT_HOME
     from controller_service.node import ControllerNode, NodeConfig
     from controller_service.nominal import load_nominal_model

@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from auv_core.kinematics import FloatArray
+from auv_core.layout import Layout
 from auv_core.link.codec import (
     CommandSample,
     StateSample,
@@ -77,8 +78,7 @@ from auv_core.link.wpl import MissionFileError, read_wpl, write_wpl
 from auv_core.mission_path import MissionPath
 from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
-from controller_service.controller import N_OUT, OUT_SLICES
-from controller_service.fast import make_controller
+from controller_service.controller import N_OUT, OUTPUT, make_controller
 from controller_service.mission import (
     DEFAULT_HOME,
     Home,
@@ -109,14 +109,8 @@ DEFAULT_RATES = {
 }
 _ONE_SHOT = frozenset({HEARTBEAT_ID, AUTOPILOT_VERSION_ID, *DEFAULT_RATES})
 
-#: Flight-log arrays: name -> width (t is 1).
-FLIGHT_LOG = {
-    "t": 1,
-    "eta": 6,
-    "eta_d": 6,
-    "nu": 6,
-    **{k: b - a for k, (a, b) in OUT_SLICES.items()},
-}
+#: Flight-log arrays, one row per state answered: t, the state, the reference, the output row.
+FLIGHT_LOG = Layout((("t", 1), ("eta", 6), ("eta_d", 6), ("nu", 6), *OUTPUT.fields))
 
 
 @dataclass(frozen=True)
@@ -505,9 +499,9 @@ class ControllerNode:
                     finite = False
                     self.say(f"control law failed at t = {t_ms / 1000:.2f} s: {exc}; safe "
                              "output", severity=2)  # fmt: skip
-        a, b = OUT_SLICES["command"]
+        command = row[OUTPUT["command"]].copy()
         answer = encode_command(
-            CommandSample(us_of_ms(t_ms), row[a:b].copy(), self.armed and finite, self.cfg.lockstep)
+            CommandSample(us_of_ms(t_ms), command, self.armed and finite, self.cfg.lockstep)
         )
         due = self._pace_due(t_ms, following)
         if due is None:
@@ -530,7 +524,7 @@ class ControllerNode:
             return
         cols = _columns(np.array(self._tap_rows))
         self._tap_rows.clear()
-        out = np.column_stack([cols[k] for k in OUT_SLICES])
+        out = np.column_stack([cols[k] for k in OUTPUT])
         self.tap.rows(self.controller.method, cols["t"], cols["eta"], cols["eta_d"], cols["nu"],
                       out)  # fmt: skip
 
@@ -560,7 +554,7 @@ class ControllerNode:
         self.ground.close()
 
 
-_WIDTH = sum(FLIGHT_LOG.values())
+_WIDTH = FLIGHT_LOG.size
 
 
 def write_flight_log(path: Path, rows: FloatArray) -> None:
@@ -580,12 +574,7 @@ def write_flight_log(path: Path, rows: FloatArray) -> None:
 
 def _columns(rows: FloatArray) -> dict[str, FloatArray]:
     """Flight-log rows (n, width) split into the named arrays of FLIGHT_LOG."""
-    out: dict[str, FloatArray] = {}
-    col = 0
-    for name, width in FLIGHT_LOG.items():
-        out[name] = rows[:, col] if width == 1 else rows[:, col : col + width]
-        col += width
-    return out
+    return FLIGHT_LOG.split(rows)
 
 
 def read_flight_log(path: Path) -> dict[str, FloatArray]:

@@ -48,7 +48,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from controller_service.controller import OUT_SLICES
+from controller_service.controller import OUTPUT
 
 TIMELINE = "sim_time"
 HULL_LENGTH_M, HULL_DIAMETER_M = 1.729, 0.25  # auv2000.toml [geometry]
@@ -350,20 +350,18 @@ class RerunTap:
             err = wrapped_errors(eta[finite], eta_d[finite])
             e_idx = [rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64)[finite])]
             send(f"/{run}/errors", indexes=e_idx, columns=rr.Scalars.columns(scalars=err))
-        a, b = OUT_SLICES["nu_c"]
+        parts = OUTPUT.split(out)
         for i, (v, _) in enumerate(VELOCITIES):
-            pair = np.column_stack([nu[:, i], out[:, a + i]])
+            pair = np.column_stack([nu[:, i], parts["nu_c"][:, i]])
             send(f"/{run}/velocity/{v}", indexes=idx, columns=rr.Scalars.columns(scalars=pair))
-        a, _ = OUT_SLICES["actuators"]
         for i, (name, _) in enumerate(ACTUATORS):
             lim = self.limits.get(name, math.nan)
-            vals = np.column_stack([out[:, a + i], np.full(len(t), -lim), np.full(len(t), lim)])
+            vals = np.column_stack([parts["actuators"][:, i], np.full(len(t), -lim),
+                                    np.full(len(t), lim)])  # fmt: skip
             send(f"/{run}/actuators/{name}", indexes=idx, columns=rr.Scalars.columns(scalars=vals))
-        a, _ = OUT_SLICES["sliding"]
-        cols = [a + k for _, k in SLIDING]
-        send(f"/{run}/sliding", indexes=idx, columns=rr.Scalars.columns(scalars=out[:, cols]))
-        a, b = OUT_SLICES["lam"]
-        send(f"/{run}/adaptive", indexes=idx, columns=rr.Scalars.columns(scalars=out[:, a:b]))
+        sliding = parts["sliding"][:, [k for _, k in SLIDING]]
+        send(f"/{run}/sliding", indexes=idx, columns=rr.Scalars.columns(scalars=sliding))
+        send(f"/{run}/adaptive", indexes=idx, columns=rr.Scalars.columns(scalars=parts["lam"]))
         if tau_d is not None:
             send(f"/{run}/disturbance", indexes=idx, columns=rr.Scalars.columns(scalars=tau_d))
         self._flush(wait=False)

@@ -181,7 +181,7 @@ def bench_closed_loop(*, duration_s: float = 1000.0, rss_duration_s: float = 10_
     """Controller step percentiles, the in-process real-time factor and the RSS growth."""
     from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
     from controller_service.config import load_gains
-    from controller_service.fast import FastController
+    from controller_service.controller import Controller
     from controller_service.nominal import load_nominal_model
     from ground_tools.studies import StudySpec, run_one
 
@@ -193,7 +193,7 @@ def bench_closed_loop(*, duration_s: float = 1000.0, rss_duration_s: float = 10_
     closed_loop_rtf = duration_s / rec.wall_s
 
     # The controller alone, timed step by step in a closed loop, and the memory over a long run.
-    ctrl = FastController(method="aftfontsmc", gains=gains, model=model, dt=0.01)
+    ctrl = Controller(method="aftfontsmc", gains=gains, model=model, dt=0.01)
     ref = scenario_reference(2)
     dist = make_disturbance("scenario2", seed=1)
     state = plant.initial_state(eta=scenario_initial_eta(2))

@@ -13,17 +13,18 @@ from typing import Protocol
 
 import numpy as np
 
+from auv_core.kernels import ETA, N_STATE, NU
 from auv_core.kinematics import FloatArray, ssa
 from auv_core.params import VehicleParams
 from auv_core.trajectories import Reference, ReferenceSample, sample_series
-from controller_service.controller import N_OUT, OUT_SLICES
+from controller_service.controller import N_OUT, OUTPUT
 from controller_service.telemetry import BlockClock, Tap
 from vehicle_sim import plant
 from vehicle_sim.disturbances import Disturbance
 
 
 class StepController(Protocol):
-    """What the loop needs of a controller (Controller and FastController both are)."""
+    """What the loop needs of a controller (the Controller, or a test's oracle of it)."""
 
     def step_into(
         self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray, row: FloatArray
@@ -78,9 +79,9 @@ def run_closed_loop(
         raise ValueError("duration must be at least one control period")
     t = dt * np.arange(n, dtype=np.float64)
     eta_d, eta_d_dot, p_ddot = sample_series(reference, t)
-    xs = np.empty((n, 16))
+    xs = np.empty((n, N_STATE))
     rows = np.empty((n, N_OUT))
-    a, b = OUT_SLICES["command"]
+    command = OUTPUT["command"]
     state = initial_state
     every = max(1, round(1.0 / dt))
     tapping = tap is not None and tap.enabled
@@ -95,7 +96,7 @@ def run_closed_loop(
         row = rows[k]
         controller.step_into(ReferenceSample(eta_d[k], eta_d_dot[k], p_ddot[k]), state.eta,
                              state.nu, row)  # fmt: skip
-        state = plant.step(state, row[a:b], tk, dt, plant_params, disturbance)
+        state = plant.step(state, row[command], tk, dt, plant_params, disturbance)
         if k % every == 0:
             if progress is not None:
                 progress(k / n)
@@ -109,9 +110,9 @@ def run_closed_loop(
     wall = time.perf_counter() - wall0
     if progress is not None:
         progress(1.0)
-    out = {name: rows[:, i:j] for name, (i, j) in OUT_SLICES.items() if name in _RECORDED}
+    out = {name: rows[:, OUTPUT[name]] for name in _RECORDED}
     return RunRecord(
-        t=t, eta=xs[:, 0:6], nu=xs[:, 6:12], eta_d=eta_d,
+        t=t, eta=xs[:, ETA], nu=xs[:, NU], eta_d=eta_d,
         tau_d=tau_d if tau_d is not None else disturbance.tau_d_series(t),
         wall_s=wall, **out,
     )  # fmt: skip
@@ -129,7 +130,7 @@ def _send(
     b: int,
 ) -> None:
     """Rows [a, b) to the tap as one block."""
-    tap.rows(run, t[a:b], xs[a:b, 0:6], eta_d[a:b], xs[a:b, 6:12], rows[a:b],
+    tap.rows(run, t[a:b], xs[a:b, ETA], eta_d[a:b], xs[a:b, NU], rows[a:b],
              None if tau_d is None else tau_d[a:b])  # fmt: skip
 
 

@@ -20,7 +20,7 @@ import numpy as np
 from auv_core.params import VehicleParams
 from auv_core.trajectories import scenario_initial_eta, scenario_reference
 from controller_service.config import METHODS, PAPER_METHODS, Gains
-from controller_service.fast import make_controller
+from controller_service.controller import make_controller
 from controller_service.telemetry import Tap, actuator_limits, make_tap
 from ground_tools.closed_loop import RunRecord, run_closed_loop
 from ground_tools.metrics import DOF, SLIDING, run_metrics

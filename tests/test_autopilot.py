@@ -23,7 +23,7 @@ from controller_service.autopilot import (
     Mode,
 )
 from controller_service.config import load_gains
-from controller_service.fast import make_controller
+from controller_service.controller import make_controller
 from controller_service.mission import (
     DEFAULT_SPEED,
     Home,

@@ -7,15 +7,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from auv_core.layout import Layout
 from auv_core.params import load_vehicle_params
 from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
 from controller_service.config import Gains, load_gains
-from controller_service.controller import Controller
-from controller_service.fast import FastController
-from controller_service.laws import Method1Law, Method2Law, Method3Law, sig, switching
+from controller_service.controller import OUTPUT, Controller
 from controller_service.nominal import load_nominal_model
 from controller_service.parameters import ParamError, ParamTable
 from ground_tools.closed_loop import run_closed_loop
+from oracle.controller import OracleController
+from oracle.laws import Method1Law, Method2Law, Method3Law, sig, switching
 from vehicle_sim import plant
 from vehicle_sim.disturbances import make_disturbance
 
@@ -26,7 +27,8 @@ DT = 0.01
 BASELINES = ("method1", "method2", "method3")
 PHI = 0.05
 EPS, L_S = 1.0, 1.2
-TAU, SLIDING = slice(4, 10), slice(10, 16)  # in the rows of _rows
+ROWS = ("command", "tau", "sliding", "saturated")  # what _rows keeps of the output row
+TAU, SLIDING = (Layout(tuple((n, OUTPUT.width(n)) for n in ROWS))[n] for n in ("tau", "sliding"))
 
 
 def _with_layer(gains: Gains, phi: float, *, scale_by_mass: bool | None = None) -> Gains:
@@ -136,7 +138,7 @@ def test_layer_changes_the_torque_only_inside_it() -> None:
     np.testing.assert_allclose(smooth.tau - sharp.tau, moved, rtol=0, atol=1e-12)
 
 
-# --- compiled against reference -------------------------------------------------------------
+# --- compiled against the oracle ------------------------------------------------------------
 
 
 def _random_inputs(
@@ -150,35 +152,35 @@ def _random_inputs(
     return ref, eta, nu
 
 
-def _rows(ctl: Controller | FastController, seed: int, n: int) -> np.ndarray:
-    """command (4), tau (6), sliding (6), saturated (4) of n steps on random states."""
+def _rows(ctl: Controller | OracleController, seed: int, n: int) -> np.ndarray:
+    """The ROWS of the output of n steps on random states."""
     rng = np.random.default_rng(seed)
     rows = []
     for k in range(n):
         out = ctl.step(*_random_inputs(rng, k))
-        rows.append(np.concatenate([out.command, out.tau, out.sliding, out.saturated]))
+        rows.append(np.concatenate([getattr(out, name) for name in ROWS]))
     return np.array(rows)
 
 
 @pytest.mark.parametrize("scale_by_mass", [False, True])
 @pytest.mark.parametrize("method", BASELINES)
-def test_compiled_equals_reference_with_a_layer(method: str, scale_by_mass: bool) -> None:
+def test_compiled_equals_the_oracle_with_a_layer(method: str, scale_by_mass: bool) -> None:
     g = _with_layer(GAINS, PHI, scale_by_mass=scale_by_mass)
     for seed in (3, 4):
         ref, fast = (_rows(cls(method=method, gains=g, model=NOMINAL, dt=DT), seed, 200)
-                     for cls in (Controller, FastController))  # fmt: skip
+                     for cls in (OracleController, Controller))  # fmt: skip
         np.testing.assert_allclose(fast, ref, rtol=1e-9, atol=1e-9)
         s = ref[:, SLIDING][:, [0, 3, 4, 5]]  # the actuated rows u, p, q, r
         assert np.mean(np.abs(s) < PHI) > 0.1  # the layer was entered
-        sharp = _rows(FastController(method=method, gains=_with_layer(g, 0.0), model=NOMINAL,
-                                     dt=DT), seed, 200)  # fmt: skip
+        sharp = _rows(Controller(method=method, gains=_with_layer(g, 0.0), model=NOMINAL,
+                                 dt=DT), seed, 200)  # fmt: skip
         assert np.max(np.abs(fast[:, TAU] - sharp[:, TAU])) > 1e-3  # and it mattered
 
 
-@pytest.mark.parametrize("cls", [Controller, FastController])
+@pytest.mark.parametrize("cls", [OracleController, Controller])
 @pytest.mark.parametrize("method", BASELINES)
 def test_tiny_layer_is_bit_identical_to_sign(
-    method: str, cls: type[Controller] | type[FastController]
+    method: str, cls: type[OracleController] | type[Controller]
 ) -> None:
     """|S| >= phi everywhere but at S = 0, where sat and sign are both 0."""
     tiny = _with_layer(GAINS, 1e-300)
@@ -220,8 +222,7 @@ def test_layer_removes_the_chattering_in_closed_loop(method: str) -> None:
     for phi in (0.0, PHI):
         g = _with_layer(GAINS, phi, scale_by_mass=True)
         rec = run_closed_loop(
-            plant_params=P, controller=FastController(method=method, gains=g,
-                                                            model=NOMINAL, dt=DT),
+            plant_params=P, controller=Controller(method=method, gains=g, model=NOMINAL, dt=DT),
             reference=scenario_reference(2), duration=60.0, dt=DT,
             initial_state=plant.initial_state(eta=scenario_initial_eta(2, 1)),
             disturbance=make_disturbance("scenario2", seed=1),

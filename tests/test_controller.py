@@ -1,4 +1,5 @@
-"""The control law, its allocation and the compiled controller against the reference."""
+"""The control law and its allocation against closed forms, and the controller in closed loop
+against the numpy oracle (tests/oracle; random states: tests/test_oracle.py)."""
 
 from __future__ import annotations
 
@@ -11,14 +12,15 @@ import pytest
 
 from auv_core.params import load_vehicle_params
 from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
-from controller_service.allocation import allocate, forces_from_actuators
+from controller_service import controller as compiled
 from controller_service.config import Gains, GainsError, load_gains
-from controller_service.controller import Controller
-from controller_service.fast import FastController, make_controller
-from controller_service.laws import AFtFoNTSMC, sig
+from controller_service.controller import Controller, make_controller
 from controller_service.nominal import load_nominal_model
 from ground_tools.closed_loop import run_closed_loop
 from ground_tools.metrics import run_metrics
+from oracle.allocation import Allocated, allocate, forces_from_actuators
+from oracle.controller import OracleController
+from oracle.laws import AFtFoNTSMC, sig
 from vehicle_sim import plant
 from vehicle_sim.disturbances import make_disturbance
 
@@ -96,8 +98,22 @@ def test_adaptive_estimates_stay_bounded_and_stop_in_the_dead_zone() -> None:
     np.testing.assert_array_equal(frozen, 0.0)  # never outside the dead zone: never adapts
 
 
+def _allocate_compiled(tau: np.ndarray, eta: np.ndarray, nu: np.ndarray, floor: float) -> Allocated:
+    """The controller's compiled allocation, in the oracle's record."""
+    gains = replace(GAINS, allocation=replace(GAINS.allocation, speed_floor_m_s=floor))
+    cfg = compiled.pack_config("aftfontsmc", gains, P, 0.01)
+    command, act, sat = np.empty(4), np.empty(4), np.empty(4)
+    compiled._allocate(tau, eta, nu, compiled.kernels.pack_params(P), cfg, command, act, sat)
+    return Allocated(command, *(float(a) for a in act), tuple(bool(x) for x in sat))  # type: ignore[arg-type]
+
+
+ALLOCATIONS = [allocate, lambda tau, eta, nu, p, speed_floor_m_s: _allocate_compiled(
+    tau, eta, nu, speed_floor_m_s)]  # fmt: skip
+
+
+@pytest.mark.parametrize("alloc", ALLOCATIONS, ids=["oracle", "compiled"])
 @pytest.mark.parametrize("seed", range(5))
-def test_allocation_then_physical_maps_returns_the_forces(seed: int) -> None:
+def test_allocation_then_physical_maps_returns_the_forces(seed: int, alloc) -> None:  # type: ignore[no-untyped-def]
     rng = np.random.default_rng(seed)
     for _ in range(50):
         eta = np.concatenate([rng.normal(size=3), rng.uniform(-0.4, 0.4, 3)])
@@ -105,7 +121,7 @@ def test_allocation_then_physical_maps_returns_the_forces(seed: int) -> None:
         # within every limit, the roll demand including the propeller torque to cancel
         tau = np.array([rng.uniform(0, 50), 0, 0, rng.uniform(-1, 1), rng.uniform(-8, 8), 0])
         tau[5] = rng.uniform(-1, 1) * 0.5 * 15.88 * nu[0] ** 2
-        out = allocate(tau, eta, nu, P, speed_floor_m_s=0.5)
+        out = alloc(tau, eta, nu, P, speed_floor_m_s=0.5)
         assert not any(out.saturated)
         got = forces_from_actuators(
             out.thrust_N, out.rudder_rad, out.dx_g_m, out.dy_g_m, eta, nu, P
@@ -114,12 +130,13 @@ def test_allocation_then_physical_maps_returns_the_forces(seed: int) -> None:
         assert np.all(np.abs(out.command) <= 1.0)
 
 
-def test_allocation_saturates_cleanly_and_is_finite_at_rest() -> None:
+@pytest.mark.parametrize("alloc", ALLOCATIONS, ids=["oracle", "compiled"])
+def test_allocation_saturates_cleanly_and_is_finite_at_rest(alloc) -> None:  # type: ignore[no-untyped-def]
     eta, nu = np.zeros(6), np.zeros(6)
-    out = allocate(np.array([500.0, 0, 0, 50.0, -50.0, 30.0]), eta, nu, P, speed_floor_m_s=0.5)
+    out = alloc(np.array([500.0, 0, 0, 50.0, -50.0, 30.0]), eta, nu, P, speed_floor_m_s=0.5)
     np.testing.assert_array_equal(out.command, [1.0, 1.0, 1.0, 1.0])
     assert out.saturated == (True, True, True, True)
-    small = allocate(np.array([0.0, 0, 0, 0, 0, 0.5]), eta, nu, P, speed_floor_m_s=0.5)
+    small = alloc(np.array([0.0, 0, 0, 0, 0, 0.5]), eta, nu, P, speed_floor_m_s=0.5)
     assert np.all(np.isfinite(small.command))
     # At rest the rudder is sized as if u = speed floor: 0.5 N m needs 0.5/(15.88*0.25) rad.
     expected = 0.5 / (-P.rudder.lever_m * P.rudder.Y_uudelta * 0.25) / P.rudder.angle_max_rad
@@ -163,10 +180,10 @@ SMOOTH = replace(SCALED, method1=replace(SCALED.method1, boundary_layer=0.05),
         ("method1", SMOOTH, 2), ("method2", SMOOTH, 2), ("method3", SMOOTH, 2),
     ],
 )  # fmt: skip
-def test_compiled_controller_equals_the_reference(method: str, gains: Gains, scenario: int) -> None:
+def test_compiled_controller_equals_the_oracle(method: str, gains: Gains, scenario: int) -> None:
     recs = [
         _closed_loop(cls(method=method, gains=gains, model=NOMINAL, dt=0.01), scenario, 30.0)
-        for cls in (Controller, FastController)
+        for cls in (OracleController, Controller)
     ]
     ref, fast = recs
     np.testing.assert_allclose(fast.eta, ref.eta, rtol=0, atol=1e-8)
@@ -197,14 +214,28 @@ def test_scenario1_converges_from_every_initial_state(subcase: int) -> None:
     assert np.max(pos[-10000:]) < 0.3  # within 0.3 m for the last 100 s, under eq. 57
 
 
+LITERAL = load_gains(DATA / "gains_literal.toml")
+
+
 def test_literal_reading_does_not_converge() -> None:
     """Eq. 28 applied literally (no guidance bounds) leaves a large error (paper notes, 3)."""
-    literal = load_gains(DATA / "gains_literal.toml")
-    ctrl = make_controller(method="aftfontsmc", gains=literal, model=NOMINAL, dt=0.01)
-    assert isinstance(ctrl, Controller)  # the compiled twin covers the 'velocity' guidance
+    ctrl = make_controller(method="aftfontsmc", gains=LITERAL, model=NOMINAL, dt=0.01)
     rec = _closed_loop(ctrl, 2, 60.0)
     pos = np.linalg.norm(rec.error[:, :3], axis=1)
     assert np.mean(pos[-2000:]) > 1.0
+
+
+@pytest.mark.parametrize("method", ["aftfontsmc", "method2"])
+def test_the_literal_guidance_equals_the_oracle_in_a_closed_loop(method: str) -> None:
+    """6 s: the literal loop diverges, and with Method 2 it amplifies the two implementations'
+    rounding (1e-16 at 4 s) about a hundredfold a second after that; its command goes with
+    sig^(2 - q1)(e) = sig^0.3(e), whose slope at small e magnifies that again."""
+    ref, fast = (_closed_loop(cls(method=method, gains=LITERAL, model=NOMINAL, dt=0.01), 2, 6.0)
+                 for cls in (OracleController, Controller))  # fmt: skip
+    np.testing.assert_allclose(fast.eta, ref.eta, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(fast.nu_c, ref.nu_c, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(fast.command, ref.command, rtol=0, atol=1e-8)
+    assert np.max(np.abs(ref.nu_c[:, 1:3])) > 0.1  # eq. 28's own v_c, w_c: the literal loop ran
 
 
 def test_gains_files_are_validated(tmp_path: Path) -> None:

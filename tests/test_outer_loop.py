@@ -8,15 +8,18 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from auv_core.kernels import ACTUATORS
 from auv_core.params import VehicleParams, load_vehicle_params
 from auv_core.trajectories import scenario_reference
-from controller_service.allocation import ServoModel
+from controller_service.authority import authority
 from controller_service.config import Gains, load_gains
-from controller_service.controller import Controller
-from controller_service.fast import FastController
-from controller_service.guidance import OuterLoop, authority, rate_bound, stopping_rate
+from controller_service.controller import OUTER, Controller, rate_bound, stopping_rate
 from controller_service.nominal import load_nominal_model
 from controller_service.parameters import ParamTable
+from oracle import guidance
+from oracle.allocation import SERVO_CHANNELS, ServoModel
+from oracle.controller import OracleController
+from oracle.guidance import OuterLoop
 from vehicle_sim import plant
 from vehicle_sim.disturbances import make_disturbance
 
@@ -98,8 +101,13 @@ def test_the_shares_of_one_moment_cannot_exceed_it() -> None:
 def test_stopping_rate_is_the_rate_a_jerk_limited_stop_removes_within_the_error(
     alpha: float, jerk: float, error: float
 ) -> None:
-    """Integrate the stop: the deceleration ramps to alpha at ``jerk``, holds, ramps back."""
+    """Integrate the stop: the deceleration ramps to alpha at ``jerk``, holds, ramps back.
+
+    The controller's compiled functions, and the oracle's numpy ones to the last bit."""
     q = stopping_rate(alpha, jerk, error)
+    assert guidance.stopping_rate(alpha, jerk, error) == q
+    for gain in (0.4, 1.6):
+        assert guidance.rate_bound(alpha, jerk, gain, error) == rate_bound(alpha, jerk, gain, error)
     h, rate, accel, travelled = 1e-5, q, 0.0, 0.0
     while rate > 0.0:
         unwind = accel * accel / (2.0 * jerk)  # the rate lost while the deceleration unwinds
@@ -153,7 +161,7 @@ def test_theta_c_and_its_rate_stay_inside_the_derived_limits(seed: int) -> None:
         jerks = (auth.pitch_jerk_rad_s3, auth.yaw_jerk_per_u2 * u_eff**2)
         for j, alpha, jerk in zip((1, 2), alphas, jerks, strict=True):
             fb = out.attitude_rate_c[j] - out.attitude_c_dot[j]
-            bound = rate_bound(alpha, jerk, float(k[3 + j]), float(out.eta_tilde[3 + j]))
+            bound = guidance.rate_bound(alpha, jerk, float(k[3 + j]), float(out.eta_tilde[3 + j]))
             assert abs(fb) <= bound * (1 + 1e-12)
             bound_hit[j - 1] += abs(fb) >= bound * (1 - 1e-12)
     steps = np.abs(np.diff(theta_c))
@@ -163,9 +171,9 @@ def test_theta_c_and_its_rate_stay_inside_the_derived_limits(seed: int) -> None:
     assert min(bound_hit) > 100
 
 
-def test_the_compiled_loop_shapes_theta_c_as_the_reference_does() -> None:
+def test_the_compiled_loop_shapes_theta_c_as_the_oracle_does() -> None:
     ctls = [cls(method="aftfontsmc", gains=GAINS, model=NOMINAL, dt=DT)
-            for cls in (Controller, FastController)]  # fmt: skip
+            for cls in (OracleController, Controller)]  # fmt: skip
     rng = np.random.default_rng(7)
     theta_c = np.empty((2, 500))
     for step in range(500):
@@ -207,7 +215,8 @@ def test_the_servo_model_follows_the_plants_servos() -> None:
             command = np.concatenate([[0.2], rng.uniform(-1.0, 1.0, 3)])
         flags.append(servos.step(command))
         state = plant.step(state, command, step * DT, DT, P, dist)
-        gaps.append(np.abs(servos.position - state.x[13:16]))
+        servo_x = state.x[ACTUATORS][list(SERVO_CHANNELS)]  # rudder, shifter, roll masses
+        gaps.append(np.abs(servos.position - servo_x))
     gap = np.max(gaps, axis=0)
     assert gap[0] < 1e-3 and gap[1] < 1e-5 and gap[2] < 1e-3  # rad, m, rad
     flags_a = np.array(flags)
@@ -215,14 +224,15 @@ def test_the_servo_model_follows_the_plants_servos() -> None:
     assert np.all(flags_a.mean(axis=0) < 0.95)  # and reached its set-point in between
 
 
-def _frozen(ctl: Controller | FastController) -> np.ndarray:
-    return np.array(ctl._frozen, dtype=np.float64)
+def _frozen(ctl: OracleController | Controller) -> np.ndarray:
+    mask = ctl._frozen if isinstance(ctl, OracleController) else ctl.state.frozen
+    return np.array(mask, dtype=np.float64)
 
 
-@pytest.mark.parametrize("cls", [Controller, FastController])
+@pytest.mark.parametrize("cls", [OracleController, Controller])
 @pytest.mark.parametrize("aware", [True, False])
 def test_rate_aware_anti_windup_freezes_while_the_shifter_rate_limits(
-    cls: type[Controller] | type[FastController], aware: bool
+    cls: type[OracleController] | type[Controller], aware: bool
 ) -> None:
     gains = ParamTable(GAINS).set("GDN_AWRATE", float(aware))
     ctl = cls(method="aftfontsmc", gains=gains, model=NOMINAL, dt=DT)
@@ -240,5 +250,7 @@ def test_rate_aware_anti_windup_freezes_while_the_shifter_rate_limits(
         clipped = bool(out.saturated[2])
         expected = clipped or (limited and aware)
         assert _frozen(ctl)[4] == float(expected), step
+        if isinstance(ctl, Controller):  # the compiled servo model is the oracle's
+            np.testing.assert_array_equal(ctl.state.outer[OUTER["servo"]], servos.position)
         only_rate += limited and not clipped
     assert only_rate > 20  # the shifter rate-limited without its position clipping

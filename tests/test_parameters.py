@@ -16,7 +16,6 @@ from pymavlink.dialects.v20 import common as mavlink
 from auv_core.trajectories import scenario_reference
 from controller_service.config import METHODS, Gains, load_gains
 from controller_service.controller import Controller
-from controller_service.fast import FastController
 from controller_service.nominal import load_nominal_model
 from controller_service.parameters import (
     ID_PATTERN,
@@ -33,6 +32,7 @@ from controller_service.parameters import (
     parameters_markdown,
     write_gains_overlay,
 )
+from oracle.controller import OracleController
 
 GAINS = load_gains()
 NOMINAL = load_nominal_model()
@@ -222,7 +222,7 @@ def _inputs(k: int) -> tuple[Any, np.ndarray, np.ndarray]:
     return ref, ref.eta_d + offset, nu
 
 
-def _run(ctl: FastController | Controller, ks: range) -> np.ndarray:
+def _run(ctl: Controller | OracleController, ks: range) -> np.ndarray:
     rows = []
     for k in ks:
         out = ctl.step(*_inputs(k))
@@ -230,12 +230,12 @@ def _run(ctl: FastController | Controller, ks: range) -> np.ndarray:
     return np.array(rows)
 
 
-def _copy_state(src: FastController, dst: FastController) -> None:
-    dst._outer[:], dst._frozen[:], dst._ints[:] = src._outer, src._frozen, src._ints
-    for a, b in zip((src._op_a, src._op_i, src._op_l), (dst._op_a, dst._op_i, dst._op_l),
-                    strict=True):  # fmt: skip
+def _copy_state(src: Controller, dst: Controller) -> None:
+    a, b = src.state, dst.state
+    b.outer[:], b.frozen[:], b.integrals[:] = a.outer, a.frozen, a.integrals
+    for x, y in ((a.d_alpha, b.d_alpha), (a.i_shaping, b.i_shaping), (a.i_lam, b.i_lam)):
         for name in ("_ring", "_hist", "_x0", "_meta"):
-            getattr(b, name)[...] = getattr(a, name)
+            getattr(y, name)[...] = getattr(x, name)
 
 
 CHANGES = [
@@ -257,14 +257,14 @@ def test_set_gains_acts_like_a_fresh_controller_in_the_same_state(
     method: str, pid: str, value: float
 ) -> None:
     new = ParamTable(GAINS).set(pid, value)
-    live = FastController(method=method, gains=GAINS, model=NOMINAL, dt=DT)
+    live = Controller(method=method, gains=GAINS, model=NOMINAL, dt=DT)
     _run(live, range(50))
-    fresh = FastController(method=method, gains=new, model=NOMINAL, dt=DT)
-    unchanged = FastController(method=method, gains=GAINS, model=NOMINAL, dt=DT)
+    fresh = Controller(method=method, gains=new, model=NOMINAL, dt=DT)
+    unchanged = Controller(method=method, gains=GAINS, model=NOMINAL, dt=DT)
     _copy_state(live, fresh)
     _copy_state(live, unchanged)
     if not new.guidance.anti_windup:
-        fresh._frozen[:] = 0.0  # the saturation mask is anti-windup state: none without it
+        fresh.state.frozen[:] = 0.0  # the saturation mask is anti-windup state: none without it
     live.set_gains(new)
     assert live.gains is new
     after = _run(live, range(50, 60))
@@ -273,10 +273,10 @@ def test_set_gains_acts_like_a_fresh_controller_in_the_same_state(
 
 
 @pytest.mark.parametrize(("method", "pid", "value"), CHANGES)
-def test_reference_set_gains_matches_the_compiled_one(method: str, pid: str, value: float) -> None:
+def test_the_oracle_takes_new_gains_as_the_controller(method: str, pid: str, value: float) -> None:
     new = ParamTable(GAINS).set(pid, value)
     ctls = [cls(method=method, gains=GAINS, model=NOMINAL, dt=DT)
-            for cls in (Controller, FastController)]  # fmt: skip
+            for cls in (OracleController, Controller)]  # fmt: skip
     for ctl in ctls:
         _run(ctl, range(50))
         ctl.set_gains(new)
@@ -284,10 +284,10 @@ def test_reference_set_gains_matches_the_compiled_one(method: str, pid: str, val
     np.testing.assert_allclose(fast, ref, rtol=1e-9, atol=1e-9)
 
 
-@pytest.mark.parametrize("cls", [Controller, FastController])
+@pytest.mark.parametrize("cls", [OracleController, Controller])
 @pytest.mark.parametrize(("pid", "value"), [("FNT_ALPHA", 0.6), ("GDN_MODE", 1.0)])
 def test_set_gains_refuses_what_needs_a_rebuild(
-    cls: type[Controller] | type[FastController], pid: str, value: float
+    cls: type[OracleController] | type[Controller], pid: str, value: float
 ) -> None:
     ctl = cls(method="aftfontsmc", gains=GAINS, model=NOMINAL, dt=DT)
     before = _run(ctl, range(5))
@@ -302,6 +302,6 @@ def test_set_gains_refuses_what_needs_a_rebuild(
 def test_every_method_takes_new_gains() -> None:
     new = ParamTable(GAINS).set("ALC_UFLOOR", 0.8)
     for method in METHODS:
-        ctl = FastController(method=method, gains=GAINS, model=NOMINAL, dt=DT)
+        ctl = Controller(method=method, gains=GAINS, model=NOMINAL, dt=DT)
         ctl.set_gains(new)
         assert ctl.gains.allocation.speed_floor_m_s == 0.8

@@ -1,4 +1,4 @@
-"""The REMUS-class baseline (method "remus"): compiled against readable, the ILOS geometry on
+"""The REMUS-class baseline (method "remus"): compiled against the oracle, the ILOS geometry on
 constructed states, the depth loop's sign, the anti-windup, and a closed loop with a current."""
 
 from __future__ import annotations
@@ -13,11 +13,11 @@ import pytest
 from auv_core.params import load_vehicle_params
 from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
 from controller_service.config import load_gains
-from controller_service.controller import Controller, make_remus
-from controller_service.fast import FastController
+from controller_service.controller import OUTPUT, REMUS_INTEGRALS, Controller
 from controller_service.nominal import load_nominal_model
-from controller_service.remus import INTEGRALS, line_of_sight
 from ground_tools.closed_loop import RunRecord, run_closed_loop
+from oracle.controller import OracleController, make_remus
+from oracle.remus import INTEGRALS, line_of_sight
 from vehicle_sim import plant
 from vehicle_sim.disturbances import make_disturbance
 
@@ -153,33 +153,35 @@ def test_the_integrals_stay_within_their_bounds() -> None:
     assert abs(g.k_ix * ctl.integrals["along"]) == pytest.approx(g.along_int_max_m_s)
 
 
-# --- compiled against readable --------------------------------------------------------------
+# --- compiled against the oracle ------------------------------------------------------------
 
 
-def _random_rows(ctl: Controller | FastController, seed: int, n: int) -> np.ndarray:
+def _random_rows(ctl: Controller | OracleController, seed: int, n: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     rows = []
     for k in range(n):
         ref = scenario_reference(2).sample(5.0 + k * DT)
         eta = ref.eta_d + rng.normal(0.0, [2.0, 2.0, 1.0, 0.05, 0.1, 0.5])
         nu = np.array([1.0, 0, 0, 0, 0, 0]) + rng.normal(0.0, [0.3, 0.05, 0.05, 0.05, 0.05, 0.1])
-        out = ctl.step(ref, eta, nu)
-        rows.append(np.concatenate([out.command, out.tau, out.nu_c, out.eta_tilde, out.sliding,
-                                    out.lam, out.actuators, out.saturated]))  # fmt: skip
+        row = np.empty(OUTPUT.size)
+        ctl.step_into(ref, eta, nu, row)
+        rows.append(row)
     return np.array(rows)
 
 
 @pytest.mark.parametrize("seed", [0, 1])
-def test_compiled_equals_readable_on_random_states(seed: int) -> None:
+def test_compiled_equals_the_oracle_on_random_states(seed: int) -> None:
     ref, fast = (_random_rows(cls(method="remus", gains=GAINS, model=NOMINAL, dt=DT), seed, 400)
-                 for cls in (Controller, FastController))  # fmt: skip
+                 for cls in (OracleController, Controller))  # fmt: skip
     np.testing.assert_allclose(fast, ref, rtol=1e-9, atol=1e-9)
-    assert np.any(ref[:, -4:] > 0)  # some steps saturated, so the frozen paths ran
-    np.testing.assert_array_equal(ref[:, 22:31], 0.0)  # sliding and lam rows: no such thing
+    out = OUTPUT.split(ref)
+    assert np.any(out["saturated"] > 0)  # some steps saturated, so the frozen paths ran
+    np.testing.assert_array_equal(out["sliding"], 0.0)  # no sliding variable
+    np.testing.assert_array_equal(out["lam"], 0.0)  # nor adaptive estimates
 
 
 def _closed(
-    ctl: Controller | FastController,
+    ctl: Controller | OracleController,
     duration: float,
     *,
     current: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -192,9 +194,9 @@ def _closed(
     )  # fmt: skip
 
 
-def test_compiled_equals_readable_in_a_closed_loop() -> None:
+def test_compiled_equals_the_oracle_in_a_closed_loop() -> None:
     ref, fast = (_closed(cls(method="remus", gains=GAINS, model=NOMINAL, dt=DT), 30.0)
-                 for cls in (Controller, FastController))  # fmt: skip
+                 for cls in (OracleController, Controller))  # fmt: skip
     for name in ("eta", "command", "tau", "nu_c"):
         np.testing.assert_allclose(getattr(fast, name), getattr(ref, name), rtol=0, atol=1e-9)
     assert np.max(np.abs(ref.command - ref.command[0])) > 0.1  # the run really manoeuvred
@@ -202,7 +204,7 @@ def test_compiled_equals_readable_in_a_closed_loop() -> None:
 
 def test_set_gains_keeps_the_integrals() -> None:
     new = replace(GAINS, remus=replace(GAINS.remus, k_psi=0.3))
-    for cls in (Controller, FastController):
+    for cls in (OracleController, Controller):
         a = cls(method="remus", gains=GAINS, model=NOMINAL, dt=DT)
         b = cls(method="remus", gains=new, model=NOMINAL, dt=DT)
         rows_a = _random_rows(a, 7, 50)
@@ -210,7 +212,7 @@ def test_set_gains_keeps_the_integrals() -> None:
         _random_rows(b, 7, 50)
         b.set_gains(new)  # same state as a from here on
         np.testing.assert_array_equal(_random_rows(a, 8, 20), _random_rows(b, 8, 20))
-        assert rows_a.shape == (50, 39)
+        assert rows_a.shape == (50, OUTPUT.size)
 
 
 # --- a current: the ILOS integral removes the offset ----------------------------------------
@@ -223,14 +225,14 @@ def test_the_ilos_integral_removes_the_offset_of_a_current() -> None:
     cross, crab = {}, {}
     for kappa in (0.0, KAPPA):
         g = replace(GAINS, remus=replace(GAINS.remus, k_y=kappa))
-        ctl = FastController(method="remus", gains=g, model=NOMINAL, dt=DT)
+        ctl = Controller(method="remus", gains=g, model=NOMINAL, dt=DT)
         rec = _closed(ctl, 400.0, current=(0.0, 0.2, 0.0), dist="none")
         y_e = []
         for k in range(len(rec.t) - 10000, len(rec.t), 100):  # the last 100 s, every second
             chi = float(helix.sample(float(rec.t[k])).eta_d[5])
             y_e.append(-rec.error[k, 0] * math.sin(chi) + rec.error[k, 1] * math.cos(chi))
         cross[kappa] = float(np.mean(np.abs(y_e)))
-        crab[kappa] = float(ctl._ints[0, 2])
+        crab[kappa] = float(ctl.state.integrals[0, REMUS_INTEGRALS.index("cross")])
     assert cross[0.0] > 0.7  # plain LOS: the current holds it off the path (1.1 m measured)
     assert cross[KAPPA] < 0.2 * cross[0.0]  # ILOS: 0.06 m measured
     assert abs(KAPPA * crab[KAPPA]) > 0.5  # the wound-up integral (m) does the work

@@ -17,7 +17,7 @@ from rerun.chunk import RrdReader
 from auv_core.params import load_vehicle_params
 from auv_core.trajectories import SCENARIO2_REFERENCE, scenario_initial_eta
 from controller_service.config import load_gains
-from controller_service.fast import make_controller
+from controller_service.controller import make_controller
 from controller_service.node import read_flight_log
 from controller_service.nominal import load_nominal_model
 from controller_service.telemetry import (
@@ -240,8 +240,8 @@ def test_report_on_a_log_with_nothing_followed_says_so(tmp_path: Path) -> None:
     from controller_service.node import FLIGHT_LOG, write_flight_log
     from ground_tools.recordings import RecordingError
 
-    rows = np.zeros((5, sum(FLIGHT_LOG.values())))
-    rows[:, 7:13] = np.nan  # eta_d: disarmed throughout
+    rows = np.zeros((5, FLIGHT_LOG.size))
+    rows[:, FLIGHT_LOG["eta_d"]] = np.nan  # disarmed throughout
     write_flight_log(tmp_path / "idle.npz", rows)
     with pytest.raises(RecordingError, match="nothing was followed"):
         report(tmp_path / "idle.npz", None)

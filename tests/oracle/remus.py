@@ -30,7 +30,8 @@ glide slope. Integrals are forward Euler on the control period.
 
 The output row has sliding = lam = 0 (no sliding variable) and nu_c = [u_c, 0, 0, 0, q_c, r_c];
 eta_tilde = [p - p_d, phi, theta - theta_d, ssa(psi - psi_d)], against what the loops command.
-:func:`controller_service.fast.controller_step` is the compiled twin the tests hold to this.
+:func:`controller_service.controller._remus` is the compiled controller this is the numpy oracle
+of.
 """
 
 from __future__ import annotations
@@ -45,9 +46,10 @@ from auv_core.kinematics import FloatArray, ssa
 from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample
 from controller_service.config import Remus
+from controller_service.controller import REMUS_INTEGRALS, integral_bound
 
 #: The integrals, in the order of the compiled controller's state row.
-INTEGRALS = ("along", "surge", "cross", "heading", "depth", "pitch")
+INTEGRALS = REMUS_INTEGRALS.names
 #: The anti-windup row (DOF of the allocation's frozen mask) that stops each integral.
 FROZEN_ROW = {"along": 0, "surge": 0, "cross": 5, "heading": 5, "depth": 4, "pitch": 4}
 
@@ -91,11 +93,6 @@ def path_pitch(eta_d_dot: FloatArray) -> float:
     return -math.atan2(vd, math.sqrt(vn * vn + ve * ve))
 
 
-def integral_bound(term_max: float, gain: float) -> float:
-    """The clamp on an integral whose term gain * integral must stay within term_max."""
-    return term_max / gain if gain > 0.0 else math.inf
-
-
 @dataclass(frozen=True)
 class RemusOutput:
     tau: FloatArray  # (6,)
@@ -134,7 +131,15 @@ class RemusAutopilot:
         self.reset()
 
     def reset(self) -> None:
-        self.integrals = dict.fromkeys(INTEGRALS, 0.0)
+        self.integrals = dict.fromkeys(INTEGRALS, 0.0)  # its whole state
+
+    @property
+    def state(self) -> dict[str, float]:
+        return self.integrals
+
+    @state.setter
+    def state(self, value: dict[str, float]) -> None:
+        self.integrals = value
 
     def _integrate(self, name: str, rate: float, gain: float, term_max: float, live: bool) -> float:
         value = self.integrals[name]

@@ -19,6 +19,10 @@ finite and simply saturates. Every channel is clipped to its limit; ``saturated`
 drives them, a first-order position loop whose speed is limited (docs/model.md), from the
 commands alone: it tells the anti-windup when a servo runs at its rate limit, where the
 commanded position has not been reached although the command did not clip.
+
+The numpy oracle of :func:`controller_service.controller._allocate` and of the servo model in
+:func:`controller_service.controller.controller_step`; :func:`forces_from_actuators` is the
+forward map the tests check the inversion with.
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import numpy as np
 
 from auv_core.kinematics import FloatArray
 from auv_core.params import VehicleParams
+from controller_service.authority import servo_constants
 
 _SWEEPS = 20
 
@@ -126,24 +131,6 @@ def forces_from_actuators(
 
 #: The servo channels of :class:`ServoModel`, in order, by their index in the command (4,).
 SERVO_CHANNELS = (1, 2, 3)
-
-
-def servo_constants(p: VehicleParams, dt: float) -> FloatArray:
-    """Per servo channel (rudder, shifter, roll masses) the constants of :class:`ServoModel`.
-
-    Rows: the set-point per unit command (rad, m, and the sine of the roll masses' largest
-    angle), the step gain 1 - exp(-bandwidth dt) of the position loop, the largest move in one
-    period rate_max dt. Shape (3, 3).
-    """
-    rd, ps, rm = p.rudder, p.pitch_shifter, p.roll_masses
-    return np.array(
-        [
-            [rd.angle_max_rad, ps.stroke_m, math.sin(rm.angle_max_rad)],
-            [1.0 - math.exp(-b * dt) for b in (rd.bandwidth_rad_s, ps.bandwidth_rad_s,
-                                                rm.bandwidth_rad_s)],
-            [rd.rate_max_rad_s * dt, ps.rate_max_m_s * dt, rm.rate_max_rad_s * dt],
-        ]
-    )  # fmt: skip
 
 
 class ServoModel:

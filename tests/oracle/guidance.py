@@ -17,85 +17,23 @@ psi_c_dot and theta_c_dot come from the exact derivative of v_c (measured veloci
 reference's acceleration), never from differencing angles.
 
 The ``velocity`` guidance keeps its commands inside what the actuators can deliver
-(:class:`Authority`, docs/paper_notes.md section 8), all derived from the controller's vehicle
-model and a share of each limit:
+(:class:`controller_service.authority.Authority`, docs/paper_notes.md section 8).
 
-* |theta_c| <= theta_max = asin(f_hold m_s g stroke / (W BG)): a pitch the shifter can hold
-  against the restoring moment (a glide slope; the depth integral stops while it binds);
-* theta_c is rate-limited, and q_c bounded, to q_max = f_rate m_s s_dot_max / (m BG): the
-  pitch rate along which the shifter's speed keeps up with the restoring moment;
-* the attitude rows of eq. 28 (theta and psi) are bounded by the rate from which the
-  actuator's share of its moment stops the vehicle at the commanded attitude, the moment built
-  up at the actuator's speed (:func:`rate_bound`), with alpha = f_acc m_s g stroke / M_qq
-  and jerk m_s g s_dot_max / M_qq for pitch, alpha = f_acc l_r |Y_uud| delta_max u^2 / M_rr and
-  jerk l_r |Y_uud| delta_dot_max u^2 / M_rr for yaw at the current speed (u >= the
-  allocation's speed floor); the row's integral stops while the bound binds.
+The numpy oracle of :func:`controller_service.controller._outer_velocity` and
+``_outer_literal``.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from auv_core.kinematics import FloatArray, euler_rate_matrix_inv, rotation_nb, ssa
-from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample, tangent_attitude
+from controller_service.authority import Authority
 from controller_service.config import Guidance, Kinematic
-
-
-@dataclass(frozen=True)
-class Authority:
-    """What the pitch shifter and the rudder can deliver, as limits on the outer loop's commands.
-
-    Derived by :func:`authority` from the controller's vehicle model and the guidance's shares
-    (docs/paper_notes.md, section 8). A zero turns the corresponding shaping off.
-    """
-
-    theta_max_rad: float  # bound on |theta_c|
-    glide_slope: bool  # theta_max_rad comes from the shifter: the depth integral stops there
-    pitch_rate_rad_s: float  # bound on |theta_c_dot| and |q_c| (0: only rate_max_rad_s)
-    pitch_accel_rad_s2: float  # alpha_theta, the planned pitch deceleration (0: no bound)
-    pitch_jerk_rad_s3: float  # how fast the shifter's speed can change the pitch acceleration
-    yaw_accel_per_u2: float  # alpha_psi / u^2 (rad/s^2 per (m/s)^2; 0: no bound)
-    yaw_jerk_per_u2: float  # the same for the rudder's rate limit, / u^2
-    speed_floor_m_s: float  # u in alpha_psi is at least this (the allocation's floor)
-
-
-def authority(model: VehicleParams, guid: Guidance, speed_floor_m_s: float) -> Authority:
-    """The limits of :class:`Authority` for ``model`` (the controller's nominal vehicle).
-
-    m_s g stroke is the shifter's largest pitch moment (W x_G,max), W BG the restoring moment
-    per unit sin(theta) (z_G W - z_B B), m_s s_dot_max / m the fastest shift of the CG, M_qq
-    and M_rr the pitch and yaw entries of M (rigid body plus added inertia), and the rudder's
-    yaw moment is l_r |Y_uud| delta_max u^2 (docs/model.md).
-    """
-    rb, ps, rd = model.rigid_body, model.pitch_shifter, model.rudder
-    moment = rb.weight_N * model.x_g_max_m
-    bg_moment = abs(rb.r_g_m[2] * rb.weight_N - rb.r_b_m[2] * rb.buoyancy_N)
-    theta_max = guid.theta_max_rad
-    share = guid.pitch_hold_fraction * moment / bg_moment if bg_moment > 0.0 else math.inf
-    if guid.pitch_hold_fraction > 0.0 and share < 1.0:
-        theta_max = min(theta_max, math.asin(share))
-    pitch_rate = 0.0
-    if guid.pitch_rate_fraction > 0.0:
-        cg_rate = ps.mass_kg * ps.rate_max_m_s / rb.mass_kg
-        bg = bg_moment / rb.weight_N
-        follow = guid.pitch_rate_fraction * cg_rate / bg if bg > 0.0 else math.inf
-        pitch_rate = min(guid.rate_max_rad_s, follow)
-    m_qq, m_rr = float(model.mass_matrix[4, 4]), float(model.mass_matrix[5, 5])
-    yaw_per_u2 = rd.lever_m * abs(rd.Y_uudelta)  # rudder yaw moment per rad and (m/s)^2
-    return Authority(
-        theta_max_rad=theta_max,
-        glide_slope=guid.pitch_hold_fraction > 0.0,
-        pitch_rate_rad_s=pitch_rate,
-        pitch_accel_rad_s2=guid.pitch_accel_fraction * moment / m_qq,
-        pitch_jerk_rad_s3=ps.mass_kg * rb.gravity_m_s2 * ps.rate_max_m_s / m_qq,
-        yaw_accel_per_u2=guid.yaw_accel_fraction * yaw_per_u2 * rd.angle_max_rad / m_rr,
-        yaw_jerk_per_u2=yaw_per_u2 * rd.rate_max_rad_s / m_rr,
-        speed_floor_m_s=speed_floor_m_s,
-    )
 
 
 def stopping_rate(alpha: float, jerk: float, error: float) -> float:
@@ -135,13 +73,24 @@ class GuidanceOutput:
     attitude_rate_c: FloatArray | None = None  # the Euler-angle rates commanded, velocity mode
 
 
+@dataclass
+class OuterState:
+    """What the outer loop carries from one period to the next (all of it: set_gains keeps it)."""
+
+    integral: FloatArray = field(default_factory=lambda: np.zeros(6))
+    prev_nu_c: FloatArray | None = None
+    nu_c_dot: FloatArray = field(default_factory=lambda: np.zeros(6))
+    theta_c: float | None = None  # the rate-limited theta_c of the last period
+
+
 class OuterLoop:
-    """Stateful outer loop: the integral of eta_tilde and the filtered derivative of nu_c."""
+    """Stateful outer loop (:class:`OuterState`): the integral of eta_tilde, the filtered
+    derivative of nu_c and the rate-limited theta_c."""
 
     def __init__(
         self, kin: Kinematic, guid: Guidance, dt: float, auth: Authority | None = None
     ) -> None:
-        """``auth`` (from :func:`authority`) is needed by the ``velocity`` guidance."""
+        """``auth`` (controller_service.authority.authority) is needed by the velocity guidance."""
         if guid.mode == "velocity" and auth is None:
             raise ValueError("the velocity guidance needs the actuators' Authority")
         self.kin, self.guid, self.dt, self.auth = kin, guid, dt, auth
@@ -158,10 +107,11 @@ class OuterLoop:
         self.reset()
 
     def reset(self) -> None:
-        self.integral = np.zeros(6)
-        self._prev_nu_c: FloatArray | None = None
-        self._nu_c_dot = np.zeros(6)
-        self._theta_c: float | None = None  # the rate-limited theta_c of the last period
+        self.state = OuterState()
+
+    @property
+    def integral(self) -> FloatArray:
+        return self.state.integral
 
     def step(self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray) -> GuidanceOutput:
         """One control period: update the integrals and return the commands."""
@@ -173,19 +123,20 @@ class OuterLoop:
             nu_c, eta_tilde, s_eta, att_c, att_dot, att_rate = self._velocity(ref, eta, nu)
         # The derivative of nu_c for tau_eq: a first-order filtered difference of the actuated
         # rows (rates and speeds, which never wrap); zero on the first period.
-        raw = np.zeros(6) if self._prev_nu_c is None else (nu_c - self._prev_nu_c) / self.dt
+        st = self.state
+        raw = np.zeros(6) if st.prev_nu_c is None else (nu_c - st.prev_nu_c) / self.dt
         a = self.dt / (self.guid.nu_c_dot_filter_s + self.dt)
-        self._nu_c_dot = self._nu_c_dot + a * (raw - self._nu_c_dot)
-        self._prev_nu_c = nu_c
-        nu_c_dot = self._nu_c_dot.copy()
+        st.nu_c_dot = st.nu_c_dot + a * (raw - st.nu_c_dot)
+        st.prev_nu_c = nu_c
+        nu_c_dot = st.nu_c_dot.copy()
         nu_c_dot[1:3] = 0.0
         return GuidanceOutput(nu_c, nu_c_dot, eta_tilde, s_eta, att_c, att_dot, att_rate)
 
     def _integrate(self, eta_tilde: FloatArray, clamp: bool) -> FloatArray:
-        self.integral = self.integral + eta_tilde * self.dt
+        self.state.integral = self.state.integral + eta_tilde * self.dt
         if clamp:
-            self.integral = np.clip(self.integral, -self.limit, self.limit)
-        return self.integral
+            self.state.integral = np.clip(self.state.integral, -self.limit, self.limit)
+        return self.state.integral
 
     def _literal(
         self, ref: ReferenceSample, eta: FloatArray
@@ -267,7 +218,7 @@ class OuterLoop:
                 if abs(feedback[j]) > bound:
                     feedback[j] = math.copysign(bound, feedback[j])
                     integral[3 + j] = previous[3 + j]
-        self.integral = integral
+        self.state.integral = integral
         att_rate = ref_rate + feedback
         pqr = euler_rate_matrix_inv(float(eta[3]), float(eta[4])) @ att_rate
         rmax = g.rate_max_rad_s
@@ -282,11 +233,11 @@ class OuterLoop:
     def _rate_limited_pitch(self, theta: float, theta_dot: float) -> tuple[float, float]:
         """theta_c moving at most pitch_rate_rad_s from the last period's; its rate too."""
         q_max = self.auth.pitch_rate_rad_s if self.auth is not None else 0.0
-        previous = self._theta_c
+        previous = self.state.theta_c
         if q_max > 0.0:
             theta_dot = min(max(theta_dot, -q_max), q_max)
             if previous is not None and abs(theta - previous) > q_max * self.dt:
                 step = math.copysign(q_max * self.dt, theta - previous)
                 theta, theta_dot = previous + step, math.copysign(q_max, step)
-        self._theta_c = theta
+        self.state.theta_c = theta
         return theta, theta_dot

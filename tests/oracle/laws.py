@@ -1,5 +1,7 @@
 """Inner-loop control laws: AFtFoNTSMC (paper eq. 31, 40-43) and the baselines of Section 4.2.
 
+The numpy oracle of the laws in :mod:`controller_service.controller`.
+
 Every law sees the velocity error e = nu - nu_c (6,) and the nominal-model terms
 ``base = M nu_c_dot + C(nu) nu + D(nu) nu + g(eta)`` and returns the generalized force tau (6,)
 and its sliding variable (6,). Rows v and w of e are zero (no actuator there), so their sliding
@@ -12,7 +14,7 @@ after the error changed sign in the design prototype.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -37,7 +39,10 @@ class LawOutput:
 
 
 class Law(Protocol):
+    """An inner law; ``state`` is everything it carries from one period to the next."""
+
     name: str
+    state: Any
 
     def reset(self) -> None: ...
 
@@ -45,6 +50,16 @@ class Law(Protocol):
         self, e: FloatArray, nu: FloatArray, base: FloatArray, m: FloatArray, m_inv: FloatArray,
         frozen: FloatArray,
     ) -> LawOutput: ...  # fmt: skip
+
+
+@dataclass(frozen=True)
+class FractionalState:
+    """AFtFoNTSMC's memory: the fractional operators of sigma and of the adaptive law."""
+
+    d_alpha: FastFractional  # D^a e, Caputo
+    i_m: FastFractional  # D^(a-1) sig^(m1/m2)(e)
+    i_p: FastFractional  # D^(a-1) sig^(p1/p2)(e)
+    i_lam: FastFractional  # D^(a-1) of the adaptive law's input
 
 
 class AFtFoNTSMC:
@@ -69,34 +84,38 @@ class AFtFoNTSMC:
         self.X3, self.X4 = np.array(reaching.X3), np.array(reaching.X4)
         self.k_m, self.k_p = fontsm.m1 / fontsm.m2, fontsm.p1 / fontsm.p2
         self.k_z, self.k_h = reaching.z1 / reaching.z2, reaching.h1 / reaching.h2
-        self.d_alpha = FastFractional(alpha, 6, dt, caputo=True)
-        self.i_m = FastFractional(alpha - 1.0, 6, dt)
-        self.i_p = FastFractional(alpha - 1.0, 6, dt)
-        self.i_lam = FastFractional(alpha - 1.0, 3, dt)
+        self.state = FractionalState(
+            d_alpha=FastFractional(alpha, 6, dt, caputo=True),
+            i_m=FastFractional(alpha - 1.0, 6, dt),
+            i_p=FastFractional(alpha - 1.0, 6, dt),
+            i_lam=FastFractional(alpha - 1.0, 3, dt),
+        )
         self.phi = np.array(adaptive.phi)
         self.lam0 = np.array(adaptive.lam0)
 
     def reset(self) -> None:
-        for op in (self.d_alpha, self.i_m, self.i_p, self.i_lam):
+        st = self.state
+        for op in (st.d_alpha, st.i_m, st.i_p, st.i_lam):
             op.reset()
 
     def step(
         self, e: FloatArray, nu: FloatArray, base: FloatArray, m: FloatArray, m_inv: FloatArray,
         frozen: FloatArray,
     ) -> LawOutput:  # fmt: skip
+        st = self.state
         s_m, s_p = sig(e, self.k_m), sig(e, self.k_p)
         live = 1.0 - frozen
         sigma = (
-            self.d_alpha.step(e)
-            + self.X1 * self.i_m.step(s_m * live)
-            + self.X2 * self.i_p.step(s_p * live)
+            st.d_alpha.step(e)
+            + self.X1 * st.i_m.step(s_m * live)
+            + self.X2 * st.i_p.step(s_p * live)
         )
         a = m_inv @ sigma
         a_norm = float(np.linalg.norm(a))
         speed = float(np.linalg.norm(nu))
         active = float(np.linalg.norm(sigma)) > self.a.dead_zone
         powers = np.array([1.0, speed, speed * speed])
-        lam = self.lam0 + self.i_lam.step(self.phi * a_norm * powers * active)
+        lam = self.lam0 + st.i_lam.step(self.phi * a_norm * powers * active)
         tau_eq = base - m @ (self.X1 * s_m + self.X2 * s_p)
         robust = -(a / (a_norm + self.r.delta_s)) * float(lam @ powers)
         reach = -m @ (self.X3 * sig(sigma, self.k_z) + self.X4 * sig(sigma, self.k_h))
@@ -143,17 +162,17 @@ class Method1Law:
         self.g = g
         self.l4, self.l5, self.l6 = np.array(g.l4), np.array(g.l5), np.array(g.l6)
         self.k1, self.k2 = 2.0 * g.z1 - 1.0, 2.0 * g.z2 - 1.0
-        self.integrals = _Integrals(3, dt)
+        self.state = _Integrals(3, dt)
 
     def reset(self) -> None:
-        self.integrals.reset()
+        self.state.reset()
 
     def step(
         self, e: FloatArray, nu: FloatArray, base: FloatArray, m: FloatArray, m_inv: FloatArray,
         frozen: FloatArray,
     ) -> LawOutput:  # fmt: skip
         rates = np.array([sig(e, self.k1), sig(e, self.k2), e])
-        ints = self.integrals.add(rates, frozen)
+        ints = self.state.add(rates, frozen)
         s = e + self.l4 * ints[0] + self.l5 * ints[1] + self.l6 * ints[2]
         shaping = self.l4 * rates[0] + self.l5 * rates[1] + self.l6 * rates[2]
         extra = shaping + switching(s, self.g.eps_s, self.g.l_s, self.g.boundary_layer)
@@ -175,17 +194,17 @@ class Method2Law:
     def __init__(self, g: Method2Gains, dt: float) -> None:
         self.g = g
         self.l2, self.l3 = np.array(g.l2), np.array(g.l3)
-        self.integrals = _Integrals(1, dt)
+        self.state = _Integrals(1, dt)
 
     def reset(self) -> None:
-        self.integrals.reset()
+        self.state.reset()
 
     def step(
         self, e: FloatArray, nu: FloatArray, base: FloatArray, m: FloatArray, m_inv: FloatArray,
         frozen: FloatArray,
     ) -> LawOutput:  # fmt: skip
         g = self.g
-        x = self.integrals.add(e[None, :], frozen)[0]
+        x = self.state.add(e[None, :], frozen)[0]
         s = x + self.l2 * sig(x, g.gamma1) + self.l3 * sig(e, g.q1)
         shaping = (sig(e, 2.0 - g.q1) / (g.q1 * self.l3)) * (
             1.0 + self.l2 * g.gamma1 * np.abs(x) ** (g.gamma1 - 1.0)
@@ -207,17 +226,17 @@ class Method3Law:
     def __init__(self, g: Method3Gains, dt: float) -> None:
         self.g = g
         self.l1 = np.array(g.l1)
-        self.integrals = _Integrals(1, dt)
+        self.state = _Integrals(1, dt)
 
     def reset(self) -> None:
-        self.integrals.reset()
+        self.state.reset()
 
     def step(
         self, e: FloatArray, nu: FloatArray, base: FloatArray, m: FloatArray, m_inv: FloatArray,
         frozen: FloatArray,
     ) -> LawOutput:  # fmt: skip
         g = self.g
-        x = self.integrals.add(e[None, :], frozen)[0]
+        x = self.state.add(e[None, :], frozen)[0]
         s = e + self.l1 * x
         extra = self.l1 * e + switching(s, g.eps_s, g.l_s, g.boundary_layer)
         tau = base - (m @ extra if g.scale_by_mass else extra)
