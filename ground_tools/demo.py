@@ -23,8 +23,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from auv_core.link.commands import ARM_DISARM, MISSION_START
 from auv_core.link.mission_client import upload
 from auv_core.link.mission_files import read_mission
@@ -46,7 +44,7 @@ from ground_tools.run import (
 )
 from ground_tools.session import LinkError, Session, result_name
 from ground_tools.studies import ProgressBar, format_report
-from vehicle_sim.truthlog import read_table
+from vehicle_sim.truthlog import field, read_table
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_MISSION = REPO / "missions" / "scenario2.toml"
@@ -133,7 +131,7 @@ def run_demo(spec: DemoSpec) -> dict[str, Any]:
     if rerun.startswith("save:"):
         recordings = [Path(rerun[5:]), out / "truth.rrd"]
         truth = read_table(files["truth.npz"])
-        tau_d = np.column_stack([truth[c] for c in list(truth)[21:27]])
+        tau_d = field(truth, "tau_d")
         write_truth(recordings[1], recording_id=recording_id, run=spec.method,
                     t=truth["t_s"], tau_d=tau_d)  # fmt: skip
     doc = {

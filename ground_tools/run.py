@@ -31,7 +31,7 @@ from controller_service.node import read_flight_log
 from ground_tools.closed_loop import RunRecord
 from ground_tools.metrics import run_metrics
 from ground_tools.studies import ProgressBar, format_report
-from vehicle_sim.truthlog import read_table
+from vehicle_sim.truthlog import field, read_table
 
 GROUND_SYSID, GROUND_COMPID = 255, 190  # a ground control station's ids
 
@@ -162,7 +162,7 @@ def run_processes(spec: RunSpec, workdir: Path, *, quiet: bool = False) -> dict[
         from ground_tools.recordings import write_truth
 
         table = read_table(truth)
-        tau_d = np.column_stack([table[c] for c in list(table)[21:27]])
+        tau_d = field(table, "tau_d")
         beside = Path(spec.rerun[5:]).with_name(Path(spec.rerun[5:]).stem + ".truth.rrd")
         write_truth(beside, recording_id=recording_id, run=spec.method, t=table["t_s"],
                     tau_d=tau_d)  # fmt: skip
@@ -253,11 +253,10 @@ def record_from_logs(
     idx = idx[keep]
     if not np.allclose(gt["t_s"][idx], fl["t"][keep], atol=5e-4):
         raise RunError("the simulator's and the controller's logs do not line up in time")
-    x = np.column_stack([gt[c] for c in list(gt)[1:17]])[idx]
-    tau_d = np.column_stack([gt[c] for c in list(gt)[21:27]])[idx]
+    eta, nu, tau_d = (field(gt, name)[idx] for name in ("eta", "nu", "tau_d"))
     t = fl["t"][keep] - (window[0] if window is not None else 0.0)
     return RunRecord(
-        t=t, eta=x[:, 0:6], eta_d=fl["eta_d"][keep], nu=x[:, 6:12],
+        t=t, eta=eta, eta_d=fl["eta_d"][keep], nu=nu,
         nu_c=fl["nu_c"][keep], tau=fl["tau"][keep], command=fl["command"][keep],
         actuators=fl["actuators"][keep], sliding=fl["sliding"][keep], lam=fl["lam"][keep],
         tau_d=tau_d, wall_s=wall_s,

@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 
 from auv_core import kernels
+from auv_core.kernels import STATE
 from auv_core.layout import Layout
 from auv_core.params import load_vehicle_params
+from vehicle_sim.truthlog import COLUMNS, field
+from vehicle_sim.truthlog import TRUTH as TRUTH_LOG
 
 TRUTH = Layout((("t", 1), ("x", 16), ("command", 4), ("tau_d", 6)))
 
@@ -76,3 +79,17 @@ def test_the_packed_parameters_hold_the_vehicle_by_name() -> None:
     assert packed[kernels.P_D_LEVER] == p.rudder.lever_m  # the kernels' constants agree
     assert kernels.STATE.size == kernels.N_STATE == 16
     assert kernels.STATE["nu"] == kernels.NU == slice(6, 12)
+
+
+def test_the_truth_log_names_its_columns_by_field() -> None:
+    assert TRUTH_LOG.size == len(COLUMNS)
+    assert COLUMNS[TRUTH_LOG["eta"]][0] == "x_m" and COLUMNS[TRUTH_LOG["nu"]][-1] == "r_rad_s"
+    assert COLUMNS[TRUTH_LOG["actuators"]] == ("thrust_N", "rudder_rad", "shifter_m",
+                                               "roll_mass_rad")  # fmt: skip
+    assert COLUMNS[TRUTH_LOG["tau_d"]][0] == "tau_d_X_N"
+    state = STATE.names  # the plant state, field for field
+    widths = [TRUTH_LOG.width(n) for n in ("eta", "nu", "actuators")]
+    assert sum(widths) == STATE.size and state[:2] == ("eta", "nu")
+    table = {c: np.full(3, float(i)) for i, c in enumerate(COLUMNS)}
+    np.testing.assert_array_equal(field(table, "t"), 0.0)
+    np.testing.assert_array_equal(field(table, "command")[0], [17, 18, 19, 20])

@@ -16,7 +16,7 @@ from auv_core.params import ParameterError, VehicleParams, load_vehicle_params
 from auv_core.trajectories import scenario_initial_eta
 from vehicle_sim import plant
 from vehicle_sim.disturbances import NAMES, Disturbance, make_disturbance
-from vehicle_sim.truthlog import COLUMNS, write_table
+from vehicle_sim.truthlog import TRUTH, write_table
 
 DESCRIPTION = """\
 Simulate the 6-DOF AUV2000 (Fossen model, moving-mass roll/pitch actuators, rudder,
@@ -171,18 +171,21 @@ def main(argv: list[str] | None = None) -> int:
     if args.open_loop is None:
         return _serve(args, params, dist, tuple(eta0), parser)
 
-    rows = np.empty((n + 1, len(COLUMNS)))
+    rows = np.empty((n + 1, TRUTH.size))
     wall0 = time.perf_counter()
     k = 0
     status = 0
     try:
         for k in range(n + 1):
             t = k * args.dt
-            rows[k, 0], rows[k, 1:17], rows[k, 21:27] = t, state.x, dist.tau_d(t)
+            row = rows[k]
+            row[TRUTH["t"]], row[TRUTH["tau_d"]] = t, dist.tau_d(t)
+            row[TRUTH["eta"]], row[TRUTH["nu"]] = state.eta, state.nu
+            row[TRUTH["actuators"]] = state.actuators
             if k < n:
                 state = plant.step(state, args.open_loop, t, args.dt, params, dist)
             # the command applied over [t, t + dt], as the plant accepted it
-            rows[k, 17:21] = state.command
+            row[TRUTH["command"]] = state.command
         k = n + 1
     except KeyboardInterrupt:
         print(f"auv-sim: interrupted at t = {k * args.dt:.2f} s", file=sys.stderr)

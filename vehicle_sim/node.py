@@ -39,7 +39,7 @@ from auv_core.link.endpoint import Address, Endpoint
 from auv_core.params import VehicleParams
 from vehicle_sim import plant
 from vehicle_sim.disturbances import Disturbance
-from vehicle_sim.truthlog import COLUMNS, write_table
+from vehicle_sim.truthlog import TRUTH, write_table
 
 SAFE_COMMAND = np.zeros(4)
 SYSID, COMPID = 1, 200  # the simulated vehicle's hardware, not the autopilot (1/1)
@@ -135,8 +135,10 @@ class SimNode:
         return status
 
     def _record(self, t: float, state: plant.PlantState, command: FloatArray) -> None:
-        row = np.empty(len(COLUMNS))
-        row[0], row[1:17], row[17:21] = t, state.x, command
+        row = np.empty(TRUTH.size)
+        row[TRUTH["t"]], row[TRUTH["command"]] = t, command
+        row[TRUTH["eta"]], row[TRUTH["nu"]] = state.eta, state.nu
+        row[TRUTH["actuators"]] = state.actuators
         self.rows.append(row)
 
     def _step(self, k: int, state: plant.PlantState, command: FloatArray) -> plant.PlantState:
@@ -256,7 +258,7 @@ class SimNode:
         cycles = len(self.rows) - 1 if self.rows else 0
         if self.cfg.truth_log is not None and self.rows:
             table = np.array(self.rows)
-            table[:, 21:27] = self.cfg.disturbance.tau_d_series(table[:, 0])
+            table[:, TRUTH["tau_d"]] = self.cfg.disturbance.tau_d_series(table[:, TRUTH.index("t")])
             write_table(self.cfg.truth_log, table)
         stats = {
             "cycles": cycles,

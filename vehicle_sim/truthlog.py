@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from auv_core.kinematics import FloatArray
+from auv_core.layout import Layout
 
 COLUMNS = (
     "t_s",
@@ -38,6 +40,16 @@ COLUMNS = (
     "tau_d_M_Nm",
     "tau_d_N_Nm",
 )
+#: A row of the log by field: t, the plant state (eta, nu and the actuator positions thrust,
+#: rudder, shifter, roll masses), the command the plant applied over [t, t + dt], and the
+#: disturbance it felt at t; COLUMNS name its slots one by one.
+TRUTH = Layout((("t", 1), ("eta", 6), ("nu", 6), ("actuators", 4), ("command", 4), ("tau_d", 6)))
+
+
+def field(table: Mapping[str, FloatArray], name: str) -> FloatArray:
+    """Field ``name`` of :data:`TRUTH` from a table of :func:`read_table`: (n,) or (n, width)."""
+    names = COLUMNS[TRUTH[name]]
+    return table[names[0]] if len(names) == 1 else np.column_stack([table[c] for c in names])
 
 
 def write_table(path: Path, rows: FloatArray) -> None:
