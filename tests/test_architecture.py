@@ -137,3 +137,16 @@ def test_rerun_is_imported_only_by_the_telemetry_tap_and_the_recording_reader() 
     ]
     assert not offenders, offenders
     assert "rerun" in imported_top_level(ROOT / "controller_service" / "telemetry.py")
+
+
+def test_the_packages_import_nothing_from_the_tests() -> None:
+    """The numpy oracle (tests/oracle) checks the controller; the product never runs it."""
+    test_modules = {"tests", "oracle", "conftest"} | {p.stem for p in (ROOT / "tests").glob("*.py")}
+    offenders = {
+        str(path.relative_to(ROOT)): sorted(imported_top_level(path) & test_modules)
+        for package in ("auv_core", "vehicle_sim", "controller_service", "ground_tools")
+        for path in _python_files(package)
+        if imported_top_level(path) & test_modules
+    }
+    assert not offenders, offenders
+    assert "oracle" in imported_top_level(ROOT / "tests" / "test_oracle.py")  # the scan sees it
