@@ -66,6 +66,7 @@ import numpy as np
 from scipy.interpolate import CubicHermiteSpline, CubicSpline, PchipInterpolator
 
 from auv_core.kinematics import FloatArray
+from auv_core.layout import Layout
 from auv_core.trajectories import ReferenceSample, tangent_angles
 
 IntArray = np.ndarray[tuple[int, ...], np.dtype[np.int64]]
@@ -92,14 +93,10 @@ _DEPTH_TOL_M = 1e-9
 LINE, BLEND, SPLINE = 0, 1, 2
 _PIECE_SLOTS = (("kind", 1), ("origin", 3), ("e1", 3), ("e2", 3), ("length", 1), ("turn", 1),
                 ("kappa", 1), ("ramp_xy", 2), ("plateau_xy", 2), ("run", 1))  # fmt: skip
-PIECE_LAYOUT: dict[str, tuple[int, int]] = {}
-_at = 0
-for _name, _width in _PIECE_SLOTS:
-    PIECE_LAYOUT[_name] = (_at, _at + _width)
-    _at += _width
-N_PIECE = _at
+PIECE_LAYOUT = Layout(_PIECE_SLOTS)
+N_PIECE = PIECE_LAYOUT.size
 Q_KIND, Q_ORIGIN, Q_E1, Q_E2, Q_LENGTH, Q_TURN, Q_KAPPA, Q_RAMP, Q_PLATEAU, Q_RUN = (
-    PIECE_LAYOUT[name][0] for name, _ in _PIECE_SLOTS
+    PIECE_LAYOUT.starts(*PIECE_LAYOUT.names)
 )
 # Slots of a spline run's row: first knot, knot count, first segment, first table row, rows.
 R_KNOT, R_NKNOT, R_SEG, R_TAB, R_NTAB = range(5)
