@@ -102,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     from auv_core.mission.planner import DEFAULT_HOME
     from auv_core.trajectories import scenario_reference
     from controller_service.config import load_gains
-    from controller_service.fast import make_controller
+    from controller_service.controller import make_controller
     from controller_service.node import ControllerNode, NodeConfig
     from controller_service.nominal import load_nominal_model
 

@@ -26,7 +26,7 @@ from controller_service.autopilot import (
     Orbit,
 )
 from controller_service.config import load_gains
-from controller_service.fast import make_controller
+from controller_service.controller import make_controller
 from controller_service.nominal import load_nominal_model
 from ground_tools.closed_loop import RunRecord, run_closed_loop
 from ground_tools.metrics import run_metrics
