@@ -89,6 +89,7 @@ from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
 from controller_service.controller import N_OUT, OUT_SLICES
 from controller_service.fast import make_controller
+from controller_service.flight_log import ROW_WIDTH, send_block, write_flight_log
 from controller_service.parameters import ParamError, ParamTable, needs_rebuild, write_gains_overlay
 from controller_service.telemetry import BlockClock, actuator_limits, make_tap
 
@@ -109,15 +110,6 @@ DEFAULT_RATES = {
     HOME_POSITION_ID: 0.2,
 }
 _ONE_SHOT = frozenset({HEARTBEAT_ID, AUTOPILOT_VERSION_ID, *DEFAULT_RATES})
-
-#: Flight-log arrays: name -> width (t is 1).
-FLIGHT_LOG = {
-    "t": 1,
-    "eta": 6,
-    "eta_d": 6,
-    "nu": 6,
-    **{k: b - a for k, (a, b) in OUT_SLICES.items()},
-}
 
 
 @dataclass(frozen=True)
@@ -529,11 +521,8 @@ class ControllerNode:
         """The rows since the last block, to the telemetry tap in one go."""
         if not self._tap_rows:
             return
-        cols = _columns(np.array(self._tap_rows))
+        send_block(self.tap, self.controller.method, self._tap_rows)
         self._tap_rows.clear()
-        out = np.column_stack([cols[k] for k in OUT_SLICES])
-        self.tap.rows(self.controller.method, cols["t"], cols["eta"], cols["eta_d"], cols["nu"],
-                      out)  # fmt: skip
 
     def _pace_due(self, t_ms: int, following: bool) -> float | None:
         """Wall time at which to answer state ``t_ms``, or None to answer now (see docstring)."""
@@ -551,7 +540,7 @@ class ControllerNode:
             self._send_block()
             self.tap.close()
         if self.cfg.flight_log is not None:
-            write_flight_log(self.cfg.flight_log, np.array(self._rows).reshape(-1, _WIDTH))
+            write_flight_log(self.cfg.flight_log, np.array(self._rows).reshape(-1, ROW_WIDTH))
             print(f"auv-controller: wrote {len(self._rows)} rows to {self.cfg.flight_log}",
                   file=self.log, flush=True)  # fmt: skip
         self.close()
@@ -559,41 +548,3 @@ class ControllerNode:
     def close(self) -> None:
         self.vehicle.close()
         self.ground.close()
-
-
-_WIDTH = sum(FLIGHT_LOG.values())
-
-
-def write_flight_log(path: Path, rows: FloatArray) -> None:
-    """Named arrays (NPZ) or one CSV with a header, written atomically."""
-    tmp = path.with_name(path.name + ".partial")
-    if path.suffix.lower() == ".csv":
-        header = []
-        for name, width in FLIGHT_LOG.items():
-            header += [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
-        np.savetxt(tmp, rows, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
-    else:
-        arrays: dict[str, Any] = _columns(rows)
-        with tmp.open("wb") as fh:
-            np.savez(fh, **arrays)
-    tmp.replace(path)
-
-
-def _columns(rows: FloatArray) -> dict[str, FloatArray]:
-    """Flight-log rows (n, width) split into the named arrays of FLIGHT_LOG."""
-    out: dict[str, FloatArray] = {}
-    col = 0
-    for name, width in FLIGHT_LOG.items():
-        out[name] = rows[:, col] if width == 1 else rows[:, col : col + width]
-        col += width
-    return out
-
-
-def read_flight_log(path: Path) -> dict[str, FloatArray]:
-    """The arrays of a flight log written by :func:`write_flight_log`."""
-    if path.suffix.lower() == ".csv":
-        rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    else:
-        with np.load(path) as data:
-            return {name: np.asarray(data[name]) for name in FLIGHT_LOG}
-    return _columns(rows)

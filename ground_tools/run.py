@@ -27,7 +27,7 @@ import numpy as np
 from auv_core.link.codec import heartbeat
 from auv_core.link.endpoint import Endpoint
 from auv_core.trajectories import scenario_initial_eta
-from controller_service.node import read_flight_log
+from controller_service.flight_log import read_flight_log
 from ground_tools.closed_loop import RunRecord
 from ground_tools.metrics import run_metrics
 from ground_tools.studies import ProgressBar, format_report

@@ -14,7 +14,7 @@ import pytest
 
 from auv_core.link.codec import StateSample, decode_command, encode_state, heartbeat
 from auv_core.link.endpoint import Endpoint
-from controller_service.node import read_flight_log
+from controller_service.flight_log import read_flight_log
 from ground_tools.run import free_udp_port
 from vehicle_sim.truthlog import read_table
 

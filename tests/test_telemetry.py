@@ -18,7 +18,7 @@ from auv_core.params import load_vehicle_params
 from auv_core.trajectories import SCENARIO2_REFERENCE, scenario_initial_eta
 from controller_service.config import load_gains
 from controller_service.fast import make_controller
-from controller_service.node import read_flight_log
+from controller_service.flight_log import read_flight_log
 from controller_service.nominal import load_nominal_model
 from controller_service.telemetry import (
     NullTap,
@@ -237,7 +237,7 @@ def test_the_recording_rate_keeps_one_row_per_bin_at_any_control_rate(tmp_path: 
 
 
 def test_report_on_a_log_with_nothing_followed_says_so(tmp_path: Path) -> None:
-    from controller_service.node import FLIGHT_LOG, write_flight_log
+    from controller_service.flight_log import FLIGHT_LOG, write_flight_log
     from ground_tools.recordings import RecordingError
 
     rows = np.zeros((5, sum(FLIGHT_LOG.values())))

@@ -1,0 +1,71 @@
+"""The controller's flight log: one row per state answered, on disk and to the telemetry tap.
+
+A row is t, the state (eta, nu), the reference eta_d (NaN while nothing is followed) and the law's
+output row, laid out as :data:`FLIGHT_LOG`. The node collects the rows and writes them once, at
+the end of the run (NPZ of named arrays, or CSV with a header); ``auv-ground run`` reads them
+back with :func:`read_flight_log`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from auv_core.kinematics import FloatArray
+from controller_service.controller import OUT_SLICES
+from controller_service.telemetry import Tap
+
+#: Flight-log arrays: name -> width (t is 1).
+FLIGHT_LOG = {
+    "t": 1,
+    "eta": 6,
+    "eta_d": 6,
+    "nu": 6,
+    **{k: b - a for k, (a, b) in OUT_SLICES.items()},
+}
+
+ROW_WIDTH = sum(FLIGHT_LOG.values())
+
+
+def write_flight_log(path: Path, rows: FloatArray) -> None:
+    """Named arrays (NPZ) or one CSV with a header, written atomically."""
+    tmp = path.with_name(path.name + ".partial")
+    if path.suffix.lower() == ".csv":
+        header = []
+        for name, width in FLIGHT_LOG.items():
+            header += [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
+        np.savetxt(tmp, rows, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+    else:
+        arrays: dict[str, Any] = columns(rows)
+        with tmp.open("wb") as fh:
+            np.savez(fh, **arrays)
+    tmp.replace(path)
+
+
+def columns(rows: FloatArray) -> dict[str, FloatArray]:
+    """Flight-log rows (n, width) split into the named arrays of FLIGHT_LOG."""
+    out: dict[str, FloatArray] = {}
+    col = 0
+    for name, width in FLIGHT_LOG.items():
+        out[name] = rows[:, col] if width == 1 else rows[:, col : col + width]
+        col += width
+    return out
+
+
+def read_flight_log(path: Path) -> dict[str, FloatArray]:
+    """The arrays of a flight log written by :func:`write_flight_log`."""
+    if path.suffix.lower() == ".csv":
+        rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    else:
+        with np.load(path) as data:
+            return {name: np.asarray(data[name]) for name in FLIGHT_LOG}
+    return columns(rows)
+
+
+def send_block(tap: Tap, run: str, rows: list[FloatArray]) -> None:
+    """Flight-log rows (each (ROW_WIDTH,)) to the telemetry tap in one go, as its arrays."""
+    cols = columns(np.array(rows))
+    out = np.column_stack([cols[k] for k in OUT_SLICES])
+    tap.rows(run, cols["t"], cols["eta"], cols["eta_d"], cols["nu"], out)
