@@ -80,16 +80,15 @@ from auv_core.link.mission import (
     MissionServer,
 )
 from auv_core.link.param_protocol import ParamServer
-from auv_core.mission.errors import MissionError, MissionFileError, MissionRefused
 from auv_core.mission.items import MissionItem, Refusal
 from auv_core.mission.path import MissionPath
-from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits, mission_limits, plan_mission
-from auv_core.mission.wpl_file import read_wpl, write_wpl
+from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits, mission_limits
 from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
 from controller_service.controller import N_OUT, OUT_SLICES
 from controller_service.fast import make_controller
 from controller_service.flight_log import ROW_WIDTH, send_block, write_flight_log
+from controller_service.mission_store import MissionStore, upload_refusal
 from controller_service.parameters import ParamError, ParamTable, needs_rebuild, write_gains_overlay
 from controller_service.telemetry import BlockClock, actuator_limits, make_tap
 
@@ -144,7 +143,8 @@ class ControllerNode:
         self._last_hb = -math.inf
         self.invalid_states = 0
         self._text_id = 0
-        stored = self._load_mission()
+        self.store = MissionStore(cfg.mission_store)
+        stored = self.store.load(log)
         self.missions = MissionServer(mission=stored, check=self._check_upload)
         self.autopilot = Autopilot(home=cfg.home, mission=stored, scenario=cfg.scenario,
                                    autostart=cfg.autostart, limits=self.limits)  # fmt: skip
@@ -173,16 +173,8 @@ class ControllerNode:
         return mission_limits(self.controller.model, self.controller.gains.guidance.u_max_m_s)
 
     def _check_upload(self, items: tuple[MissionItem, ...]) -> Refusal | None:
-        """Refuse an upload that asks more than the vehicle can fly (the autopilot would not
-        follow it either); a mission that cannot make a path at all is accepted and said so,
-        as before (it may be the first half of what the operator is building)."""
-        try:
-            plan_mission(items, self.cfg.home, limits=self.limits)
-        except MissionRefused as exc:
-            return exc.refusal
-        except MissionError:
-            return None
-        return None
+        """The mission server's check of an upload, against the limits of now."""
+        return upload_refusal(items, home=self.cfg.home, limits=self.limits)
 
     def say(self, text: str, severity: int = 6) -> None:
         print(f"auv-controller: {text}", file=self.log, flush=True)
@@ -305,8 +297,7 @@ class ControllerNode:
             return
         items = change.items if isinstance(change, MissionReplaced) else ()  # or MissionCleared
         self.autopilot.set_mission(items)
-        if self.cfg.mission_store is not None:
-            write_wpl(self.cfg.mission_store, list(items))  # atomic: written aside, renamed
+        self.store.save(items)
 
     def _command(self, req: CommandRequest) -> int:
         """Carry out a command; its MAV_RESULT. Anything not listed is UNSUPPORTED."""
@@ -429,19 +420,6 @@ class ControllerNode:
             self.say(text, severity)
         while ap.reached:
             self.ground.send(mission_item_reached(ap.reached.pop(0)))
-
-    def _load_mission(self) -> tuple[MissionItem, ...]:
-        store = self.cfg.mission_store
-        if store is None or not store.exists():
-            return ()
-        try:
-            items = tuple(read_wpl(store))
-        except MissionFileError as exc:
-            print(f"auv-controller: ignoring the stored mission: {exc}", file=self.log)
-            return ()
-        print(f"auv-controller: active mission of {len(items)} items from {store}",
-              file=self.log, flush=True)  # fmt: skip
-        return items
 
     # -- vehicle link ---------------------------------------------------------------------------
     def _vehicle_message(self, msg: Any) -> None:
