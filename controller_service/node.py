@@ -41,18 +41,10 @@ from auv_core.kinematics import FloatArray
 from auv_core.link.codec import (
     CommandSample,
     StateSample,
-    autopilot_version,
     decode_state,
     encode_command,
-    encode_state,
-    global_position_int,
-    heartbeat,
-    home_position,
-    mission_current,
     mission_item_reached,
-    nav_controller_output,
     statustext_chunks,
-    sys_status,
     us_of_ms,
 )
 from auv_core.link.commands import (
@@ -90,25 +82,19 @@ from controller_service.fast import make_controller
 from controller_service.flight_log import ROW_WIDTH, send_block, write_flight_log
 from controller_service.mission_store import MissionStore, upload_refusal
 from controller_service.parameters import ParamError, ParamTable, needs_rebuild, write_gains_overlay
+from controller_service.streams import (
+    DEFAULT_RATES,
+    HOME_POSITION_ID,
+    MISSION_CURRENT_ID,
+    ONE_SHOT,
+    Streams,
+    build_message,
+    heartbeat_of,
+)
 from controller_service.telemetry import BlockClock, actuator_limits, make_tap
 
 SYSID, COMPID = 1, 1
 GROUND_PEER_TIMEOUT_S = 10.0
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
-HEARTBEAT_ID, SYS_STATUS_ID, ATTITUDE_ID, LOCAL_POSITION_NED_ID = 0, 1, 30, 32
-GLOBAL_POSITION_INT_ID, MISSION_CURRENT_ID, NAV_CONTROLLER_OUTPUT_ID = 33, 42, 62
-AUTOPILOT_VERSION_ID, HOME_POSITION_ID = 148, 242
-#: Telemetry streams and their default rates (Hz of wall time).
-DEFAULT_RATES = {
-    ATTITUDE_ID: 10.0,
-    LOCAL_POSITION_NED_ID: 10.0,
-    GLOBAL_POSITION_INT_ID: 5.0,
-    SYS_STATUS_ID: 1.0,
-    MISSION_CURRENT_ID: 1.0,
-    NAV_CONTROLLER_OUTPUT_ID: 2.0,
-    HOME_POSITION_ID: 0.2,
-}
-_ONE_SHOT = frozenset({HEARTBEAT_ID, AUTOPILOT_VERSION_ID, *DEFAULT_RATES})
 
 
 @dataclass(frozen=True)
@@ -156,8 +142,7 @@ class ControllerNode:
         self.params = ParamTable.from_gains(controller.gains)
         self.param_server = ParamServer(self.params, self._apply_param, sysid=cfg.sysid,
                                         compid=COMPID)  # fmt: skip
-        self.rates = dict(DEFAULT_RATES)
-        self._last_sent: dict[int, float] = {}
+        self.streams = Streams()
         self._latest: StateSample | None = None
         self._eta_d: FloatArray | None = None  # the reference of the latest state, if followed
         self._deferred: tuple[float, int, Any] | None = None  # (due wall time, t_ms, answer)
@@ -229,7 +214,7 @@ class ControllerNode:
             hb_period = 1.0 if self.watchdog.last_heard is not None else 0.2
             if now - self._last_hb >= hb_period:
                 self._last_hb = now
-                hb = self._heartbeat()
+                hb = heartbeat_of(self.autopilot)
                 self.vehicle.send(hb)
                 self.ground.send(hb)
             wait = 0.005
@@ -254,11 +239,6 @@ class ControllerNode:
             if self.watchdog.check(time.monotonic()):
                 self.say("vehicle link lost: no state for "
                          f"{self.cfg.link_timeout_s:g} s", severity=2)  # fmt: skip
-
-    def _heartbeat(self) -> Any:
-        ap = self.autopilot
-        state = MAV_STATE_ACTIVE if ap.armed else MAV_STATE_STANDBY
-        return heartbeat(armed=ap.armed, state=state, custom_mode=int(ap.mode))
 
     # -- ground link ----------------------------------------------------------------------------
     def _ground_message(self, msg: Any, addr: Address) -> None:
@@ -322,15 +302,10 @@ class ControllerNode:
             msg_id, interval_us = int(p[0]), p[1]
             if msg_id not in DEFAULT_RATES:
                 return UNSUPPORTED
-            if interval_us == 0.0:
-                self.rates[msg_id] = DEFAULT_RATES[msg_id]
-            elif interval_us < 0.0:
-                self.rates[msg_id] = 0.0
-            else:
-                self.rates[msg_id] = 1e6 / interval_us
+            self.streams.set_interval(msg_id, interval_us)
             return ACCEPTED
         if req.command == REQUEST_MESSAGE:
-            if int(p[0]) not in _ONE_SHOT:
+            if int(p[0]) not in ONE_SHOT:
                 return UNSUPPORTED
             # A state message before the first state (or NAV_CONTROLLER_OUTPUT while nothing is
             # followed) cannot be sent yet.
@@ -369,45 +344,15 @@ class ControllerNode:
 
     def _message(self, msg_id: int) -> Any:
         """A telemetry message built now (None when it needs a state not yet received)."""
-        ap, home = self.autopilot, self.cfg.home
-        if msg_id == HEARTBEAT_ID:
-            return self._heartbeat()
-        if msg_id == AUTOPILOT_VERSION_ID:
-            return autopilot_version()
-        if msg_id == HOME_POSITION_ID:
-            return home_position(home.lat_deg, home.lon_deg, home.alt_m)
-        if msg_id == MISSION_CURRENT_ID:
-            # total: UINT16_MAX says "no mission" (0 would mean "not supported").
-            return mission_current(ap.current, ap.n_items or 65535, ap.mission_state)
-        if msg_id == SYS_STATUS_ID:
-            return sys_status(healthy=self.watchdog.last_heard is not None
-                              and not self.watchdog.lost)  # fmt: skip
-        s = self._latest
-        if s is None:
-            return None
-        if msg_id == NAV_CONTROLLER_OUTPUT_ID:
-            if self._eta_d is None:
-                return None
-            target = self.autopilot.next_point()
-            d = (target - s.eta[:3]) if target is not None else np.zeros(3)
-            return nav_controller_output(s.eta, self._eta_d, float(np.hypot(d[0], d[1])),
-                                         float(np.arctan2(d[1], d[0])))  # fmt: skip
-        if msg_id == GLOBAL_POSITION_INT_ID:
-            lat, lon = home.global_of(float(s.eta[0]), float(s.eta[1]))
-            return global_position_int(s, lat, lon, home.alt_m)
-        att, pos = encode_state(s)
-        return att if msg_id == ATTITUDE_ID else pos
+        return build_message(msg_id, autopilot=self.autopilot, home=self.cfg.home,
+                             watchdog=self.watchdog, latest=self._latest,
+                             eta_d=self._eta_d)  # fmt: skip
 
     def _telemetry(self, now: float) -> None:
         if not self.ground.peers:
             return
-        for msg_id, hz in self.rates.items():
-            if hz <= 0.0 or now - self._last_sent.get(msg_id, -math.inf) < 1.0 / hz:
-                continue
-            out = self._message(msg_id)
-            if out is not None:
-                self._last_sent[msg_id] = now
-                self.ground.send(out)
+        for out in self.streams.due(now, self._message):
+            self.ground.send(out)
 
     def _events(self) -> None:
         """STATUSTEXT for what the mission server and the autopilot did; MISSION_ITEM_REACHED."""
