@@ -49,18 +49,9 @@ from auv_core.link.codec import (
 )
 from auv_core.link.commands import (
     ACCEPTED,
-    ARM_DISARM,
-    CUSTOM_MODE_ENABLED,
-    DENIED,
     DO_SET_MISSION_CURRENT,
-    DO_SET_MODE,
     GET_HOME_POSITION,
-    MISSION_START,
     REQUEST_MESSAGE,
-    SET_MESSAGE_INTERVAL,
-    TEMPORARILY_REJECTED,
-    UNSUPPORTED,
-    CommandRequest,
     command_ack,
     parse_command,
 )
@@ -77,16 +68,15 @@ from auv_core.mission.path import MissionPath
 from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits, mission_limits
 from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
+from controller_service.commands import command_result
 from controller_service.controller import N_OUT, OUT_SLICES
 from controller_service.fast import make_controller
 from controller_service.flight_log import ROW_WIDTH, send_block, write_flight_log
 from controller_service.mission_store import MissionStore, upload_refusal
 from controller_service.parameters import ParamError, ParamTable, needs_rebuild, write_gains_overlay
 from controller_service.streams import (
-    DEFAULT_RATES,
     HOME_POSITION_ID,
     MISSION_CURRENT_ID,
-    ONE_SHOT,
     Streams,
     build_message,
     heartbeat_of,
@@ -244,7 +234,8 @@ class ControllerNode:
     def _ground_message(self, msg: Any, addr: Address) -> None:
         req = parse_command(msg)
         if req is not None:
-            result = self._command(req)
+            result = command_result(req, autopilot=self.autopilot, streams=self.streams,
+                                    message=self._message, say=self.say)  # fmt: skip
             self.ground.send(command_ack(req, result), to=addr)
             if result == ACCEPTED and req.command in (REQUEST_MESSAGE, GET_HOME_POSITION):
                 msg_id = HOME_POSITION_ID if req.command == GET_HOME_POSITION else req.params[0]
@@ -278,41 +269,6 @@ class ControllerNode:
         items = change.items if isinstance(change, MissionReplaced) else ()  # or MissionCleared
         self.autopilot.set_mission(items)
         self.store.save(items)
-
-    def _command(self, req: CommandRequest) -> int:
-        """Carry out a command; its MAV_RESULT. Anything not listed is UNSUPPORTED."""
-        ap, p = self.autopilot, req.params
-        if not (math.isfinite(p[0]) and math.isfinite(p[1])):
-            self.say(f"command {req.command} refused: param1 and param2 must be numbers", 4)
-            return DENIED
-        if req.command == ARM_DISARM:
-            if p[0] == 1.0:
-                return ap.arm()
-            return ap.disarm() if p[0] == 0.0 else DENIED
-        if req.command == DO_SET_MODE:
-            if not int(p[0]) & CUSTOM_MODE_ENABLED:
-                self.say("DO_SET_MODE needs a custom mode: 0 manual, 1 hold, 2 mission", 4)
-                return DENIED
-            return ap.set_mode(int(p[1]))
-        if req.command == MISSION_START:
-            return ap.start_mission(int(p[0]), int(p[1]))
-        if req.command == DO_SET_MISSION_CURRENT:
-            return ap.set_current(int(p[0]))
-        if req.command == SET_MESSAGE_INTERVAL:
-            msg_id, interval_us = int(p[0]), p[1]
-            if msg_id not in DEFAULT_RATES:
-                return UNSUPPORTED
-            self.streams.set_interval(msg_id, interval_us)
-            return ACCEPTED
-        if req.command == REQUEST_MESSAGE:
-            if int(p[0]) not in ONE_SHOT:
-                return UNSUPPORTED
-            # A state message before the first state (or NAV_CONTROLLER_OUTPUT while nothing is
-            # followed) cannot be sent yet.
-            return ACCEPTED if self._message(int(p[0])) is not None else TEMPORARILY_REJECTED
-        if req.command == GET_HOME_POSITION:
-            return ACCEPTED
-        return UNSUPPORTED
 
     def _apply_param(self, param_id: str, value: float) -> str | None:
         """Take a new parameter value (None) or say why not; runs between control steps.
