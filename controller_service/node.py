@@ -65,15 +65,14 @@ from auv_core.link.mission import (
 from auv_core.link.param_protocol import ParamServer
 from auv_core.mission.items import MissionItem, Refusal
 from auv_core.mission.path import MissionPath
-from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits, mission_limits
+from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits
 from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
 from controller_service.commands import command_result
 from controller_service.controller import N_OUT, OUT_SLICES
-from controller_service.fast import make_controller
 from controller_service.flight_log import ROW_WIDTH, send_block, write_flight_log
 from controller_service.mission_store import MissionStore, upload_refusal
-from controller_service.parameters import ParamError, ParamTable, needs_rebuild, write_gains_overlay
+from controller_service.param_apply import LiveGains, limits_of
 from controller_service.streams import (
     HOME_POSITION_ID,
     MISSION_CURRENT_ID,
@@ -107,7 +106,7 @@ class NodeConfig:
 
 class ControllerNode:
     def __init__(self, cfg: NodeConfig, controller: Any, log: Any = sys.stderr) -> None:
-        self.cfg, self.controller, self.log = cfg, controller, log
+        self.cfg, self.log = cfg, log
         self.vehicle = Endpoint.connect(cfg.vehicle, sysid=cfg.sysid, compid=COMPID)
         self.ground = Endpoint.listen(cfg.ground, sysid=cfg.sysid, compid=COMPID)
         self.watchdog = Watchdog(cfg.link_timeout_s)
@@ -123,15 +122,17 @@ class ControllerNode:
         stored = self.store.load(log)
         self.missions = MissionServer(mission=stored, check=self._check_upload)
         self.autopilot = Autopilot(home=cfg.home, mission=stored, scenario=cfg.scenario,
-                                   autostart=cfg.autostart, limits=self.limits)  # fmt: skip
+                                   autostart=cfg.autostart,
+                                   limits=limits_of(controller))  # fmt: skip
         self.tap = make_tap(cfg.rerun, runs=[controller.method], recording_id=cfg.recording_id,
                             limits=actuator_limits(controller.model), log=log,
                             hz=cfg.rerun_hz)  # fmt: skip
         self._tap_rows: list[FloatArray] = []
         self._tap_clock = BlockClock()
-        self.params = ParamTable.from_gains(controller.gains)
-        self.param_server = ParamServer(self.params, self._apply_param, sysid=cfg.sysid,
-                                        compid=COMPID)  # fmt: skip
+        self.live_gains = LiveGains(controller, autopilot=self.autopilot,
+                                    save_gains=cfg.save_gains, say=self.say)  # fmt: skip
+        self.param_server = ParamServer(self.live_gains.params, self.live_gains.apply,
+                                        sysid=cfg.sysid, compid=COMPID)  # fmt: skip
         self.streams = Streams()
         self._latest: StateSample | None = None
         self._eta_d: FloatArray | None = None  # the reference of the latest state, if followed
@@ -143,9 +144,14 @@ class ControllerNode:
         return self.autopilot.armed
 
     @property
+    def controller(self) -> Any:
+        """The running controller; a PARAM_SET may replace it (param_apply.LiveGains)."""
+        return self.live_gains.controller
+
+    @property
     def limits(self) -> MissionLimits:
         """What a mission may ask: the vehicle file's [operating] table and GDN_UMAX now."""
-        return mission_limits(self.controller.model, self.controller.gains.guidance.u_max_m_s)
+        return limits_of(self.controller)
 
     def _check_upload(self, items: tuple[MissionItem, ...]) -> Refusal | None:
         """The mission server's check of an upload, against the limits of now."""
@@ -269,34 +275,6 @@ class ControllerNode:
         items = change.items if isinstance(change, MissionReplaced) else ()  # or MissionCleared
         self.autopilot.set_mission(items)
         self.store.save(items)
-
-    def _apply_param(self, param_id: str, value: float) -> str | None:
-        """Take a new parameter value (None) or say why not; runs between control steps.
-
-        The single-threaded loop handles ground messages between states, so a change always
-        lands between two steps. Most gains go into the running law, keeping its memory; the
-        fractional order and the guidance mode need a new controller, which only a disarmed
-        vehicle may get.
-        """
-        old = self.params.gains
-        try:
-            new = self.params.set(param_id, value)
-        except ParamError as exc:
-            return str(exc)
-        c = self.controller
-        if needs_rebuild(old, new):
-            if self.armed:
-                return f"{param_id}: disarm to change it"
-            self.controller = make_controller(method=c.method, gains=new, model=c.model, dt=c.dt)
-        else:
-            c.set_gains(new)
-        self.params.gains = new
-        self.say(f"{param_id} = {self.params.value(param_id):g}")
-        if new.guidance.u_max_m_s != old.guidance.u_max_m_s:
-            self.autopilot.set_limits(self.limits)  # the fastest a mission may ask
-        if self.cfg.save_gains is not None:
-            write_gains_overlay(self.cfg.save_gains, new)
-        return None
 
     def _message(self, msg_id: int) -> Any:
         """A telemetry message built now (None when it needs a state not yet received)."""

@@ -26,11 +26,11 @@ enough that a slipped digit is refused. Cross-checks between fields (0 < alpha <
 u_min <= u_max) are those of :func:`~controller_service.config.gains_from_dict`, which every
 :meth:`ParamTable.set` goes through.
 
-How a node wires it to the protocol's ``apply(id, value)``: call :meth:`ParamTable.set` and
-refuse with the :class:`ParamError` text; refuse, while armed, a change for which
-:func:`needs_rebuild` holds (disarmed, build a new controller); otherwise hand the new gains
-to ``controller.set_gains``; then store them in ``table.gains`` and, to keep them across
-restarts, :func:`write_gains_overlay`.
+How the controller wires it to the protocol's ``apply(id, value)``
+(controller_service/param_apply.py): call :meth:`ParamTable.set` and refuse with the
+:class:`ParamError` text; refuse, while armed, a change for which :func:`needs_rebuild` holds
+(disarmed, build a new controller); otherwise hand the new gains to ``controller.set_gains``;
+then store them in ``table.gains`` and, to keep them across restarts, :func:`write_gains_overlay`.
 """
 
 from __future__ import annotations
