@@ -22,6 +22,11 @@ the current item, which answers MISSION_SET_CURRENT with its MISSION_CURRENT; co
 COMMAND_ACK (controller_service/autopilot.py holds the modes); telemetry streams at wall-clock
 rates, each settable with SET_MESSAGE_INTERVAL or sent once with REQUEST_MESSAGE; STATUSTEXT
 for every event.
+
+The node keeps the loop, its sockets and pacing, the vehicle exchange and the routing; what it
+routes to lives beside it: commands in controller_service/commands.py, PARAM_SET in
+param_apply.py, the messages and their streams in streams.py, the stored mission in
+mission_store.py, the flight log in flight_log.py.
 """
 
 from __future__ import annotations
