@@ -22,6 +22,11 @@ the current item, which answers MISSION_SET_CURRENT with its MISSION_CURRENT; co
 COMMAND_ACK (controller_service/autopilot.py holds the modes); telemetry streams at wall-clock
 rates, each settable with SET_MESSAGE_INTERVAL or sent once with REQUEST_MESSAGE; STATUSTEXT
 for every event.
+
+The node keeps the loop, its sockets and pacing, the vehicle exchange and the routing; what it
+routes to lives beside it: commands in controller_service/commands.py, PARAM_SET in
+param_apply.py, the messages and their streams in streams.py, the stored mission in
+mission_store.py, the flight log in flight_log.py.
 """
 
 from __future__ import annotations
@@ -38,38 +43,20 @@ from typing import Any
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from auv_core.layout import Layout
 from auv_core.link.codec import (
     CommandSample,
     StateSample,
-    autopilot_version,
     decode_state,
     encode_command,
-    encode_state,
-    global_position_int,
-    heartbeat,
-    home_position,
-    mission_current,
     mission_item_reached,
-    nav_controller_output,
     statustext_chunks,
-    sys_status,
     us_of_ms,
 )
 from auv_core.link.commands import (
     ACCEPTED,
-    ARM_DISARM,
-    CUSTOM_MODE_ENABLED,
-    DENIED,
     DO_SET_MISSION_CURRENT,
-    DO_SET_MODE,
     GET_HOME_POSITION,
-    MISSION_START,
     REQUEST_MESSAGE,
-    SET_MESSAGE_INTERVAL,
-    TEMPORARILY_REJECTED,
-    UNSUPPORTED,
-    CommandRequest,
     command_ack,
     parse_command,
 )
@@ -81,37 +68,27 @@ from auv_core.link.mission import (
     MissionServer,
 )
 from auv_core.link.param_protocol import ParamServer
-from auv_core.mission.errors import MissionError, MissionFileError, MissionRefused
 from auv_core.mission.items import MissionItem, Refusal
 from auv_core.mission.path import MissionPath
-from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits, mission_limits, plan_mission
-from auv_core.mission.wpl_file import read_wpl, write_wpl
+from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits
 from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
-from controller_service.controller import N_OUT, OUTPUT, make_controller
-from controller_service.parameters import ParamError, ParamTable, needs_rebuild, write_gains_overlay
+from controller_service.commands import command_result
+from controller_service.controller import N_OUT, OUTPUT
+from controller_service.flight_log import ROW_WIDTH, send_block, write_flight_log
+from controller_service.mission_store import MissionStore, upload_refusal
+from controller_service.param_apply import LiveGains, limits_of
+from controller_service.streams import (
+    HOME_POSITION_ID,
+    MISSION_CURRENT_ID,
+    Streams,
+    build_message,
+    heartbeat_of,
+)
 from controller_service.telemetry import BlockClock, actuator_limits, make_tap
 
 SYSID, COMPID = 1, 1
 GROUND_PEER_TIMEOUT_S = 10.0
-MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
-HEARTBEAT_ID, SYS_STATUS_ID, ATTITUDE_ID, LOCAL_POSITION_NED_ID = 0, 1, 30, 32
-GLOBAL_POSITION_INT_ID, MISSION_CURRENT_ID, NAV_CONTROLLER_OUTPUT_ID = 33, 42, 62
-AUTOPILOT_VERSION_ID, HOME_POSITION_ID = 148, 242
-#: Telemetry streams and their default rates (Hz of wall time).
-DEFAULT_RATES = {
-    ATTITUDE_ID: 10.0,
-    LOCAL_POSITION_NED_ID: 10.0,
-    GLOBAL_POSITION_INT_ID: 5.0,
-    SYS_STATUS_ID: 1.0,
-    MISSION_CURRENT_ID: 1.0,
-    NAV_CONTROLLER_OUTPUT_ID: 2.0,
-    HOME_POSITION_ID: 0.2,
-}
-_ONE_SHOT = frozenset({HEARTBEAT_ID, AUTOPILOT_VERSION_ID, *DEFAULT_RATES})
-
-#: Flight-log arrays, one row per state answered: t, the state, the reference, the output row.
-FLIGHT_LOG = Layout((("t", 1), ("eta", 6), ("eta_d", 6), ("nu", 6), *OUTPUT.fields))
 
 
 @dataclass(frozen=True)
@@ -134,7 +111,7 @@ class NodeConfig:
 
 class ControllerNode:
     def __init__(self, cfg: NodeConfig, controller: Any, log: Any = sys.stderr) -> None:
-        self.cfg, self.controller, self.log = cfg, controller, log
+        self.cfg, self.log = cfg, log
         self.vehicle = Endpoint.connect(cfg.vehicle, sysid=cfg.sysid, compid=COMPID)
         self.ground = Endpoint.listen(cfg.ground, sysid=cfg.sysid, compid=COMPID)
         self.watchdog = Watchdog(cfg.link_timeout_s)
@@ -146,20 +123,22 @@ class ControllerNode:
         self._last_hb = -math.inf
         self.invalid_states = 0
         self._text_id = 0
-        stored = self._load_mission()
+        self.store = MissionStore(cfg.mission_store)
+        stored = self.store.load(log)
         self.missions = MissionServer(mission=stored, check=self._check_upload)
         self.autopilot = Autopilot(home=cfg.home, mission=stored, scenario=cfg.scenario,
-                                   autostart=cfg.autostart, limits=self.limits)  # fmt: skip
+                                   autostart=cfg.autostart,
+                                   limits=limits_of(controller))  # fmt: skip
         self.tap = make_tap(cfg.rerun, runs=[controller.method], recording_id=cfg.recording_id,
                             limits=actuator_limits(controller.model), log=log,
                             hz=cfg.rerun_hz)  # fmt: skip
         self._tap_rows: list[FloatArray] = []
         self._tap_clock = BlockClock()
-        self.params = ParamTable.from_gains(controller.gains)
-        self.param_server = ParamServer(self.params, self._apply_param, sysid=cfg.sysid,
-                                        compid=COMPID)  # fmt: skip
-        self.rates = dict(DEFAULT_RATES)
-        self._last_sent: dict[int, float] = {}
+        self.live_gains = LiveGains(controller, autopilot=self.autopilot,
+                                    save_gains=cfg.save_gains, say=self.say)  # fmt: skip
+        self.param_server = ParamServer(self.live_gains.params, self.live_gains.apply,
+                                        sysid=cfg.sysid, compid=COMPID)  # fmt: skip
+        self.streams = Streams()
         self._latest: StateSample | None = None
         self._eta_d: FloatArray | None = None  # the reference of the latest state, if followed
         self._deferred: tuple[float, int, Any] | None = None  # (due wall time, t_ms, answer)
@@ -170,21 +149,18 @@ class ControllerNode:
         return self.autopilot.armed
 
     @property
+    def controller(self) -> Any:
+        """The running controller; a PARAM_SET may replace it (param_apply.LiveGains)."""
+        return self.live_gains.controller
+
+    @property
     def limits(self) -> MissionLimits:
         """What a mission may ask: the vehicle file's [operating] table and GDN_UMAX now."""
-        return mission_limits(self.controller.model, self.controller.gains.guidance.u_max_m_s)
+        return limits_of(self.controller)
 
     def _check_upload(self, items: tuple[MissionItem, ...]) -> Refusal | None:
-        """Refuse an upload that asks more than the vehicle can fly (the autopilot would not
-        follow it either); a mission that cannot make a path at all is accepted and said so,
-        as before (it may be the first half of what the operator is building)."""
-        try:
-            plan_mission(items, self.cfg.home, limits=self.limits)
-        except MissionRefused as exc:
-            return exc.refusal
-        except MissionError:
-            return None
-        return None
+        """The mission server's check of an upload, against the limits of now."""
+        return upload_refusal(items, home=self.cfg.home, limits=self.limits)
 
     def say(self, text: str, severity: int = 6) -> None:
         print(f"auv-controller: {text}", file=self.log, flush=True)
@@ -239,7 +215,7 @@ class ControllerNode:
             hb_period = 1.0 if self.watchdog.last_heard is not None else 0.2
             if now - self._last_hb >= hb_period:
                 self._last_hb = now
-                hb = self._heartbeat()
+                hb = heartbeat_of(self.autopilot)
                 self.vehicle.send(hb)
                 self.ground.send(hb)
             wait = 0.005
@@ -265,16 +241,12 @@ class ControllerNode:
                 self.say("vehicle link lost: no state for "
                          f"{self.cfg.link_timeout_s:g} s", severity=2)  # fmt: skip
 
-    def _heartbeat(self) -> Any:
-        ap = self.autopilot
-        state = MAV_STATE_ACTIVE if ap.armed else MAV_STATE_STANDBY
-        return heartbeat(armed=ap.armed, state=state, custom_mode=int(ap.mode))
-
     # -- ground link ----------------------------------------------------------------------------
     def _ground_message(self, msg: Any, addr: Address) -> None:
         req = parse_command(msg)
         if req is not None:
-            result = self._command(req)
+            result = command_result(req, autopilot=self.autopilot, streams=self.streams,
+                                    message=self._message, say=self.say)  # fmt: skip
             self.ground.send(command_ack(req, result), to=addr)
             if result == ACCEPTED and req.command in (REQUEST_MESSAGE, GET_HOME_POSITION):
                 msg_id = HOME_POSITION_ID if req.command == GET_HOME_POSITION else req.params[0]
@@ -307,118 +279,19 @@ class ControllerNode:
             return
         items = change.items if isinstance(change, MissionReplaced) else ()  # or MissionCleared
         self.autopilot.set_mission(items)
-        if self.cfg.mission_store is not None:
-            write_wpl(self.cfg.mission_store, list(items))  # atomic: written aside, renamed
-
-    def _command(self, req: CommandRequest) -> int:
-        """Carry out a command; its MAV_RESULT. Anything not listed is UNSUPPORTED."""
-        ap, p = self.autopilot, req.params
-        if not (math.isfinite(p[0]) and math.isfinite(p[1])):
-            self.say(f"command {req.command} refused: param1 and param2 must be numbers", 4)
-            return DENIED
-        if req.command == ARM_DISARM:
-            if p[0] == 1.0:
-                return ap.arm()
-            return ap.disarm() if p[0] == 0.0 else DENIED
-        if req.command == DO_SET_MODE:
-            if not int(p[0]) & CUSTOM_MODE_ENABLED:
-                self.say("DO_SET_MODE needs a custom mode: 0 manual, 1 hold, 2 mission", 4)
-                return DENIED
-            return ap.set_mode(int(p[1]))
-        if req.command == MISSION_START:
-            return ap.start_mission(int(p[0]), int(p[1]))
-        if req.command == DO_SET_MISSION_CURRENT:
-            return ap.set_current(int(p[0]))
-        if req.command == SET_MESSAGE_INTERVAL:
-            msg_id, interval_us = int(p[0]), p[1]
-            if msg_id not in DEFAULT_RATES:
-                return UNSUPPORTED
-            if interval_us == 0.0:
-                self.rates[msg_id] = DEFAULT_RATES[msg_id]
-            elif interval_us < 0.0:
-                self.rates[msg_id] = 0.0
-            else:
-                self.rates[msg_id] = 1e6 / interval_us
-            return ACCEPTED
-        if req.command == REQUEST_MESSAGE:
-            if int(p[0]) not in _ONE_SHOT:
-                return UNSUPPORTED
-            # A state message before the first state (or NAV_CONTROLLER_OUTPUT while nothing is
-            # followed) cannot be sent yet.
-            return ACCEPTED if self._message(int(p[0])) is not None else TEMPORARILY_REJECTED
-        if req.command == GET_HOME_POSITION:
-            return ACCEPTED
-        return UNSUPPORTED
-
-    def _apply_param(self, param_id: str, value: float) -> str | None:
-        """Take a new parameter value (None) or say why not; runs between control steps.
-
-        The single-threaded loop handles ground messages between states, so a change always
-        lands between two steps. Most gains go into the running law, keeping its memory; the
-        fractional order and the guidance mode need a new controller, which only a disarmed
-        vehicle may get.
-        """
-        old = self.params.gains
-        try:
-            new = self.params.set(param_id, value)
-        except ParamError as exc:
-            return str(exc)
-        c = self.controller
-        if needs_rebuild(old, new):
-            if self.armed:
-                return f"{param_id}: disarm to change it"
-            self.controller = make_controller(method=c.method, gains=new, model=c.model, dt=c.dt)
-        else:
-            c.set_gains(new)
-        self.params.gains = new
-        self.say(f"{param_id} = {self.params.value(param_id):g}")
-        if new.guidance.u_max_m_s != old.guidance.u_max_m_s:
-            self.autopilot.set_limits(self.limits)  # the fastest a mission may ask
-        if self.cfg.save_gains is not None:
-            write_gains_overlay(self.cfg.save_gains, new)
-        return None
+        self.store.save(items)
 
     def _message(self, msg_id: int) -> Any:
         """A telemetry message built now (None when it needs a state not yet received)."""
-        ap, home = self.autopilot, self.cfg.home
-        if msg_id == HEARTBEAT_ID:
-            return self._heartbeat()
-        if msg_id == AUTOPILOT_VERSION_ID:
-            return autopilot_version()
-        if msg_id == HOME_POSITION_ID:
-            return home_position(home.lat_deg, home.lon_deg, home.alt_m)
-        if msg_id == MISSION_CURRENT_ID:
-            # total: UINT16_MAX says "no mission" (0 would mean "not supported").
-            return mission_current(ap.current, ap.n_items or 65535, ap.mission_state)
-        if msg_id == SYS_STATUS_ID:
-            return sys_status(healthy=self.watchdog.last_heard is not None
-                              and not self.watchdog.lost)  # fmt: skip
-        s = self._latest
-        if s is None:
-            return None
-        if msg_id == NAV_CONTROLLER_OUTPUT_ID:
-            if self._eta_d is None:
-                return None
-            target = self.autopilot.next_point()
-            d = (target - s.eta[:3]) if target is not None else np.zeros(3)
-            return nav_controller_output(s.eta, self._eta_d, float(np.hypot(d[0], d[1])),
-                                         float(np.arctan2(d[1], d[0])))  # fmt: skip
-        if msg_id == GLOBAL_POSITION_INT_ID:
-            lat, lon = home.global_of(float(s.eta[0]), float(s.eta[1]))
-            return global_position_int(s, lat, lon, home.alt_m)
-        att, pos = encode_state(s)
-        return att if msg_id == ATTITUDE_ID else pos
+        return build_message(msg_id, autopilot=self.autopilot, home=self.cfg.home,
+                             watchdog=self.watchdog, latest=self._latest,
+                             eta_d=self._eta_d)  # fmt: skip
 
     def _telemetry(self, now: float) -> None:
         if not self.ground.peers:
             return
-        for msg_id, hz in self.rates.items():
-            if hz <= 0.0 or now - self._last_sent.get(msg_id, -math.inf) < 1.0 / hz:
-                continue
-            out = self._message(msg_id)
-            if out is not None:
-                self._last_sent[msg_id] = now
-                self.ground.send(out)
+        for out in self.streams.due(now, self._message):
+            self.ground.send(out)
 
     def _events(self) -> None:
         """STATUSTEXT for what the mission server and the autopilot did; MISSION_ITEM_REACHED."""
@@ -431,19 +304,6 @@ class ControllerNode:
             self.say(text, severity)
         while ap.reached:
             self.ground.send(mission_item_reached(ap.reached.pop(0)))
-
-    def _load_mission(self) -> tuple[MissionItem, ...]:
-        store = self.cfg.mission_store
-        if store is None or not store.exists():
-            return ()
-        try:
-            items = tuple(read_wpl(store))
-        except MissionFileError as exc:
-            print(f"auv-controller: ignoring the stored mission: {exc}", file=self.log)
-            return ()
-        print(f"auv-controller: active mission of {len(items)} items from {store}",
-              file=self.log, flush=True)  # fmt: skip
-        return items
 
     # -- vehicle link ---------------------------------------------------------------------------
     def _vehicle_message(self, msg: Any) -> None:
@@ -523,11 +383,8 @@ class ControllerNode:
         """The rows since the last block, to the telemetry tap in one go."""
         if not self._tap_rows:
             return
-        cols = _columns(np.array(self._tap_rows))
+        send_block(self.tap, self.controller.method, self._tap_rows)
         self._tap_rows.clear()
-        out = np.column_stack([cols[k] for k in OUTPUT])
-        self.tap.rows(self.controller.method, cols["t"], cols["eta"], cols["eta_d"], cols["nu"],
-                      out)  # fmt: skip
 
     def _pace_due(self, t_ms: int, following: bool) -> float | None:
         """Wall time at which to answer state ``t_ms``, or None to answer now (see docstring)."""
@@ -545,7 +402,7 @@ class ControllerNode:
             self._send_block()
             self.tap.close()
         if self.cfg.flight_log is not None:
-            write_flight_log(self.cfg.flight_log, np.array(self._rows).reshape(-1, _WIDTH))
+            write_flight_log(self.cfg.flight_log, np.array(self._rows).reshape(-1, ROW_WIDTH))
             print(f"auv-controller: wrote {len(self._rows)} rows to {self.cfg.flight_log}",
                   file=self.log, flush=True)  # fmt: skip
         self.close()
@@ -553,36 +410,3 @@ class ControllerNode:
     def close(self) -> None:
         self.vehicle.close()
         self.ground.close()
-
-
-_WIDTH = FLIGHT_LOG.size
-
-
-def write_flight_log(path: Path, rows: FloatArray) -> None:
-    """Named arrays (NPZ) or one CSV with a header, written atomically."""
-    tmp = path.with_name(path.name + ".partial")
-    if path.suffix.lower() == ".csv":
-        header = []
-        for name, width in FLIGHT_LOG.items():
-            header += [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
-        np.savetxt(tmp, rows, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
-    else:
-        arrays: dict[str, Any] = _columns(rows)
-        with tmp.open("wb") as fh:
-            np.savez(fh, **arrays)
-    tmp.replace(path)
-
-
-def _columns(rows: FloatArray) -> dict[str, FloatArray]:
-    """Flight-log rows (n, width) split into the named arrays of FLIGHT_LOG."""
-    return FLIGHT_LOG.split(rows)
-
-
-def read_flight_log(path: Path) -> dict[str, FloatArray]:
-    """The arrays of a flight log written by :func:`write_flight_log`."""
-    if path.suffix.lower() == ".csv":
-        rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    else:
-        with np.load(path) as data:
-            return {name: np.asarray(data[name]) for name in FLIGHT_LOG}
-    return _columns(rows)
