@@ -119,10 +119,32 @@ def columns(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("COLUMNS", COLUMNS)
 
 
+def _flat(tree: Any, at: str = "") -> dict[str, Any]:
+    """``{"actions[1].commands.ping.actions[2].default": 3.0, ...}``: a difference named."""
+    if isinstance(tree, dict):
+        out: dict[str, Any] = {}
+        for key, value in tree.items():
+            out.update(_flat(value, f"{at}.{key}" if at else str(key)))
+        return out
+    if isinstance(tree, list) and any(isinstance(v, dict) for v in tree):
+        out = {f"{at}.len": len(tree)}
+        for i, value in enumerate(tree):
+            label = value.get("dest", i) if isinstance(value, dict) else i
+            out.update(_flat(value, f"{at}[{label}]"))
+        return out
+    return {at: tree}
+
+
 def test_the_parser_accepts_and_fills_in_what_it_did() -> None:
     want = json.loads((DATA / "surface.json").read_text(encoding="utf-8"))
     got = surface(build_parser())
-    assert got == want  # pytest shows the first differing key
+    a, b = _flat(want), _flat(got)
+    none = "<none>"
+    keys = sorted(a.keys() | b.keys())
+    changed = [f"{k}: {a.get(k, none)!r} -> {b.get(k, none)!r}"
+               for k in keys if a.get(k, none) != b.get(k, none)]  # fmt: skip
+    assert not changed, "\n".join(changed)
+    assert got == want
     # The commands, in the order the help lists them.
     sub = next(a for a in want["actions"] if a["kind"] == "_SubParsersAction")
     assert [p[0] for p in command_paths(build_parser()) if len(p) == 1] == list(sub["commands"])

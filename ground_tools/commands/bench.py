@@ -1,0 +1,31 @@
+"""``auv-ground bench``: time the hot paths (:mod:`ground_tools.bench`)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+
+def register(sub: Any) -> None:
+    bench = sub.add_parser(
+        "bench",
+        help="time the hot paths and print the figures (plant step, real-time factor)",
+        description="Time the plant step and an open-loop 1000 s run; print medians and write "
+        "them as JSON. Figures only: nothing is asserted.",
+    )
+    bench.add_argument("--json", type=Path, metavar="FILE", help="also write the figures here")
+    bench.add_argument(
+        "--quick", action="store_true", help="fewer repetitions and a 100 s run (smoke test)"
+    )
+    bench.add_argument("--only", nargs="+", metavar="GROUP",
+                       help="run only these groups: plant fractional mission_path closed_loop\n"
+                       "telemetry transport sweep")  # fmt: skip
+    bench.set_defaults(func=_cmd_bench)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from ground_tools.bench import run_bench
+
+    run_bench(json_path=args.json, quick=args.quick, only=set(args.only) if args.only else None)
+    return 0

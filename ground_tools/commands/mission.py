@@ -1,0 +1,81 @@
+"""``auv-ground mission``: upload, download, clear or show a mission over the mission protocol."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from ground_tools.commands import CONNECT_HELP, DEFAULT_CONNECT
+
+
+def register(sub: Any) -> None:
+    mis = sub.add_parser(
+        "mission",
+        help="upload, download, clear or show a mission (.toml, .waypoints, .plan)",
+        description="The MAVLink mission protocol against the controller's ground port.\n"
+        "Files: this project's TOML (waypoint lists, or the paper's helix generated at a\n"
+        "sampling period: see missions/README.md), QGC WPL 110 (.waypoints, as MAVProxy and\n"
+        "Mission Planner write it) and QGroundControl .plan JSON. Shipped: missions/.\n"
+        "Exit code 0 on success, 1 when the vehicle refuses or does not answer, 2 for a bad\n"
+        "file.",
+        formatter_class=argparse.RawTextHelpFormatter,
+    )
+    mis_sub = mis.add_subparsers(dest="action", metavar="ACTION", required=True)
+    actions = (
+        ("upload", "send FILE to the vehicle"),
+        ("show", "print FILE"),
+        ("download", "fetch the vehicle's mission"),
+        ("clear", "clear it"),
+    )
+    for name, text in actions:
+        a = mis_sub.add_parser(name, help=text)
+        if name in ("upload", "show"):
+            a.add_argument("file", type=Path, metavar="FILE")
+        if name == "download":
+            a.add_argument(
+                "-o",
+                "--output",
+                type=Path,
+                metavar="FILE",
+                help="write it: .waypoints, .toml or .plan (default: print it)",
+            )
+        if name != "show":
+            a.add_argument("--connect", default=DEFAULT_CONNECT, metavar="ADDRESS",
+                           help=CONNECT_HELP)  # fmt: skip
+        a.set_defaults(func=_cmd_mission)
+
+
+def _cmd_mission(args: argparse.Namespace) -> int:
+    from auv_core.link.endpoint import open_connection
+    from auv_core.link.mission_client import MissionTransferError, clear, download, upload
+    from auv_core.link.mission_files import describe_mission, read_mission, write_mission
+    from auv_core.params import load_vehicle_params
+
+    r_min = load_vehicle_params().operating.min_turn_radius_m
+    if args.action == "show":
+        print(describe_mission(read_mission(args.file), min_turn_radius_m=r_min))
+        return 0
+    items = read_mission(args.file) if args.action == "upload" else []
+    ep = open_connection(args.connect, sysid=255, compid=190)
+    try:
+        if args.action == "upload":
+            upload(ep, items)
+            print(f"uploaded {len(items)} items to {args.connect}")
+        elif args.action == "download":
+            got = download(ep)
+            if args.output is not None:
+                write_mission(args.output, got)
+                print(f"wrote {len(got)} items to {args.output}")
+            else:
+                print(describe_mission(got, min_turn_radius_m=r_min))
+        else:
+            clear(ep)
+            print(f"cleared the mission on {args.connect}")
+    except MissionTransferError as exc:
+        print(f"auv-ground: error: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        ep.close()
+    return 0

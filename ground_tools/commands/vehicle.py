@@ -1,0 +1,58 @@
+"""``auv-ground arm | disarm | start | mode``: one command, its COMMAND_ACK, and the vehicle's
+reasons."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from ground_tools.commands import CONNECT_HELP, DEFAULT_CONNECT
+
+VEHICLE_COMMANDS = (
+    ("arm", "arm the vehicle (COMPONENT_ARM_DISARM)"),
+    ("disarm", "disarm it"),
+    ("start", "start the mission (MISSION_START) from --item; arm first"),
+    ("mode", "set the mode (DO_SET_MODE): manual (= stop), hold or mission"),
+)
+
+
+def register(sub: Any) -> None:
+    for name, text in VEHICLE_COMMANDS:
+        a = sub.add_parser(name, help=text, description=text + ".\nExit code 0 when the "
+                           "vehicle accepts, 1 when it refuses or does not answer.",
+                           formatter_class=argparse.RawTextHelpFormatter)  # fmt: skip
+        if name == "start":
+            a.add_argument("--item", type=int, default=0, help="first mission item (default 0)")
+        if name == "mode":
+            a.add_argument("name", choices=("manual", "stop", "hold", "mission"))
+        a.add_argument("--connect", default=DEFAULT_CONNECT, metavar="ADDRESS", help=CONNECT_HELP)
+        a.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the ACK")
+        a.set_defaults(func=_cmd_vehicle_command)
+
+
+def _cmd_vehicle_command(args: argparse.Namespace) -> int:
+    from auv_core.link.commands import ARM_DISARM, CUSTOM_MODE_ENABLED, DO_SET_MODE, MISSION_START
+    from ground_tools.session import MODES, LinkError, Session, result_name
+
+    params: tuple[float, ...]
+    if args.command == "arm":
+        cmd, params = ARM_DISARM, (1.0,)
+    elif args.command == "disarm":
+        cmd, params = ARM_DISARM, (0.0,)
+    elif args.command == "start":
+        cmd, params = MISSION_START, (float(args.item), 0.0)
+    else:
+        cmd, params = DO_SET_MODE, (float(CUSTOM_MODE_ENABLED), float(MODES[args.name]))
+    with Session(args.connect) as link:
+        try:
+            result = link.command(cmd, *params, timeout=args.timeout)
+        except LinkError as exc:
+            print(f"auv-ground: error: {exc}", file=sys.stderr)
+            return 1
+        link.poll(0.2)  # the STATUSTEXT that says why travels just behind the ACK
+        label = args.command if args.command != "mode" else f"mode {args.name}"
+        print(f"{label}: {result_name(result)}")
+        for text in link.texts:
+            print(f"  vehicle: {text}")
+    return 0 if result == 0 else 1
