@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_core.files import csv_text, npz_bytes, write_atomic
 from auv_core.kinematics import FloatArray
 from auv_core.link.codec import (
     CommandSample,
@@ -565,17 +566,13 @@ _WIDTH = sum(FLIGHT_LOG.values())
 
 def write_flight_log(path: Path, rows: FloatArray) -> None:
     """Named arrays (NPZ) or one CSV with a header, written atomically."""
-    tmp = path.with_name(path.name + ".partial")
     if path.suffix.lower() == ".csv":
         header = []
         for name, width in FLIGHT_LOG.items():
             header += [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
-        np.savetxt(tmp, rows, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+        write_atomic(path, csv_text(rows, header))
     else:
-        arrays: dict[str, Any] = _columns(rows)
-        with tmp.open("wb") as fh:
-            np.savez(fh, **arrays)
-    tmp.replace(path)
+        write_atomic(path, npz_bytes(_columns(rows)))
 
 
 def _columns(rows: FloatArray) -> dict[str, FloatArray]:

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from auv_core import kernels
+from auv_core.files import write_atomic
 from auv_core.params import VehicleParams, load_vehicle_params
 from vehicle_sim import plant, reference
 from vehicle_sim.actuators import targets_from_command
@@ -118,7 +119,7 @@ def run_bench(
         shown = f"{value:.3f}" if isinstance(value, float) else str(value)
         print(f"{key:<{width}}  {shown}")
     if json_path is not None:
-        json_path.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
+        write_atomic(json_path, json.dumps(results, indent=2) + "\n")
         print(f"wrote {json_path}")
     return results
 

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_core.files import write_atomic
 from auv_core.link.commands import ARM_DISARM, MISSION_START
 from auv_core.link.mission_client import upload
 from auv_core.link.mission_files import read_mission
@@ -148,7 +149,7 @@ def run_demo(spec: DemoSpec) -> dict[str, Any]:
         "recordings": [str(r) for r in recordings],
         "runs": [{"method": spec.method, "subcase": 1, **run_metrics(rec)}],
     }
-    files["metrics.json"].write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    write_atomic(files["metrics.json"], json.dumps(doc, indent=2) + "\n")
     return doc
 
 

@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_core.files import write_atomic
 from auv_core.link.codec import heartbeat
 from auv_core.link.endpoint import Endpoint
 from auv_core.trajectories import scenario_initial_eta
@@ -316,7 +317,7 @@ def run_command(spec: RunSpec, *, json_path: Path | None, out_dir: Path | None) 
           + f"; state-to-command latency p50 {doc['latency_ms_p50']:.3f} ms, "
           f"p99 {doc['latency_ms_p99']:.3f} ms")  # fmt: skip
     if json_path is not None:
-        json_path.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        write_atomic(json_path, json.dumps(doc, indent=2) + "\n")
         print(f"wrote {json_path}")
     if out_dir is not None:
         print(f"logs in {out_dir}/ (truth.npz, flight.npz, sim.log, controller.log)")

@@ -17,6 +17,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from auv_core.files import npz_bytes, write_atomic
 from auv_core.params import VehicleParams
 from auv_core.trajectories import scenario_initial_eta, scenario_reference
 from controller_service.config import METHODS, PAPER_METHODS, Gains
@@ -203,14 +204,10 @@ def run_name(scenario: int, method: str, subcase: int) -> str:
 
 def save_record(path: Path, rec: RunRecord) -> None:
     """Write a run's time series as plain arrays (NPZ), atomically."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".partial")
     arrays = {name: getattr(rec, name) for name in RunRecord.__dataclass_fields__}
     arrays["wall_s"] = np.array(rec.wall_s)
     arrays["error"] = rec.error
-    with tmp.open("wb") as fh:
-        np.savez(fh, **arrays)
-    tmp.replace(path)
+    write_atomic(path, npz_bytes(arrays))
 
 
 def format_report(doc: dict[str, Any]) -> str:
@@ -357,7 +354,7 @@ def reproduce(
     print(format_report(doc))
     print(f"\n{len(doc['runs'])} runs in {time.perf_counter() - t0:.1f} s")
     if json_path is not None:
-        json_path.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        write_atomic(json_path, json.dumps(doc, indent=2) + "\n")
         print(f"wrote {json_path}")
     if out_dir is not None:
         print(f"time series in {out_dir}/")

@@ -198,9 +198,10 @@ def tune(
     """Search, report on held-out points, write the overlay; the JSON document of the run."""
     import optuna
 
+    from auv_core.files import write_atomic
     from controller_service.config import load_gains
     from controller_service.parameters import overlay_toml
-    from ground_tools.sweep.runner import run_points, write_atomic
+    from ground_tools.sweep.runner import run_points
     from ground_tools.sweep.setup import with_params
     from ground_tools.sweep.spec import load_sweep
 

@@ -87,7 +87,7 @@ def test_sim_open_loop_writes_truth_log(tmp_path: Path, suffix: str) -> None:
     np.testing.assert_array_equal(table["cmd_thrust"], 0.5)
     np.testing.assert_array_equal(table["cmd_rudder"], 0.2)
     assert np.all(np.abs(table["tau_d_X_N"]) > 0)  # Scenario 2 disturbance was applied
-    assert not log.with_name(log.name + ".partial").exists()
+    assert [p.name for p in tmp_path.iterdir()] == [log.name]  # no temporary file left behind
 
 
 def test_sim_clips_out_of_range_commands_and_says_so(tmp_path: Path) -> None:

@@ -1,7 +1,9 @@
-"""auv_core.files.write_atomic: the old content or the new one, whole, and nothing left behind."""
+"""auv_core.files.write_atomic: the old content or the new one, whole, and nothing left behind;
+and the one place the project writes a file by renaming a temporary one over it."""
 
 from __future__ import annotations
 
+import ast
 import os
 import stat
 from pathlib import Path
@@ -11,6 +13,11 @@ import pytest
 
 import auv_core.files as files
 from auv_core.files import csv_text, npz_bytes, write_atomic
+
+ROOT = Path(__file__).resolve().parents[1]
+#: Hand-written temp-and-rename writers still to be routed through write_atomic, and who has
+#: them: the mission files are being reworked on another branch (issue 13, mission modules).
+PENDING = {"auv_core/link/mission_files.py", "auv_core/link/wpl.py"}
 
 
 def test_text_and_bytes_arrive_whole_and_nothing_else_is_left(tmp_path: Path) -> None:
@@ -83,3 +90,37 @@ def test_npz_and_csv_content_round_trip(tmp_path: Path) -> None:
     csv = write_atomic(tmp_path / "t.csv", csv_text(rows, ("x", "y", "z")))
     assert csv.read_text().splitlines()[0] == "x,y,z"
     np.testing.assert_array_equal(np.loadtxt(csv, delimiter=",", skiprows=1), rows)  # %.17g
+
+
+def _renames(path: Path) -> list[str]:
+    """Calls in ``path`` that move a file into place, and ``.partial`` names it builds."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute):
+            owner = node.func.value
+            if isinstance(owner, ast.Name) and (owner.id, node.func.attr) in {
+                ("os", "replace"), ("os", "rename"), ("shutil", "move")
+            }:  # fmt: skip
+                found.append(f"line {node.lineno}: {owner.id}.{node.func.attr}")
+        if (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, str)
+            and node.value.endswith(".partial")
+        ):
+            found.append(f"line {node.lineno}: {node.value!r}")
+    return found
+
+
+def test_write_atomic_is_the_only_writer_that_renames_into_place() -> None:
+    offenders = {}
+    for package in ("auv_core", "vehicle_sim", "controller_service", "ground_tools"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            if rel == "auv_core/files.py" or rel in PENDING:
+                continue
+            if found := _renames(path):
+                offenders[rel] = found
+    assert not offenders, offenders
+    assert _renames(ROOT / "auv_core" / "files.py")  # the scanner sees the real one
+    for rel in PENDING:  # an exemption that is no longer needed goes
+        assert _renames(ROOT / rel), f"{rel} renames no more: take it out of PENDING"

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from auv_core.files import write_atomic
 from auv_core.kinematics import FloatArray, SingularAttitudeError
 from auv_core.link.codec import (
     StateSample,
@@ -272,7 +273,7 @@ class SimNode:
             "rejected_commands": state.rejected_commands,
         }
         if self.cfg.stats_json is not None:
-            self.cfg.stats_json.write_text(json.dumps(stats, indent=2) + "\n", encoding="utf-8")
+            write_atomic(self.cfg.stats_json, json.dumps(stats, indent=2) + "\n")
         print(
             f"auv-sim: done: {cycles} cycles, {cycles * self.period:.2f} s simulated in "
             f"{wall:.2f} s wall; commands clipped {state.clipped_commands}, rejected "

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from auv_core.files import csv_text, npz_bytes, write_atomic
 from auv_core.kinematics import FloatArray
 
 COLUMNS = (
@@ -43,23 +43,20 @@ COLUMNS = (
 def write_table(path: Path, rows: FloatArray) -> None:
     """Write ``rows`` (n, len(COLUMNS)) to ``path``; the suffix picks the format (.csv, .npz).
 
-    The file is written beside its final name and renamed into place, so a reader never sees
-    half a log.
+    Written atomically (:func:`auv_core.files.write_atomic`): a reader never sees half a log.
     """
     rows = np.asarray(rows, dtype=np.float64)
     if rows.ndim != 2 or rows.shape[1] != len(COLUMNS):
         raise ValueError(f"truth log rows must have shape (n, {len(COLUMNS)}), got {rows.shape}")
     suffix = path.suffix.lower()
-    tmp = path.with_name(path.name + ".partial")
+    data: str | bytes
     if suffix == ".npz":
-        with tmp.open("wb") as fh:
-            columns: dict[str, Any] = {name: rows[:, i] for i, name in enumerate(COLUMNS)}
-            np.savez(fh, **columns)
+        data = npz_bytes({name: rows[:, i] for i, name in enumerate(COLUMNS)})
     elif suffix == ".csv":
-        np.savetxt(tmp, rows, delimiter=",", header=",".join(COLUMNS), comments="", fmt="%.17g")
+        data = csv_text(rows, COLUMNS)
     else:
         raise ValueError(f"truth log {path}: use a .csv or .npz file name")
-    tmp.replace(path)
+    write_atomic(path, data)
 
 
 def read_table(path: Path) -> dict[str, FloatArray]:

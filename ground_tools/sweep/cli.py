@@ -100,7 +100,7 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         print(f"  ... and {len(failed) - 10} more failures (see the JSON)")
     print(f"\n{info['points_run']} points run, {info['points_skipped']} resumed, in "
           f"{info['wall_s']:.1f} s on {info['workers']} workers ({info['backend']})")  # fmt: skip
-    from ground_tools.sweep.runner import write_atomic
+    from auv_core.files import write_atomic
 
     write_atomic(out / "sweep.json", json.dumps(doc, indent=1, allow_nan=False) + "\n")
     write_csv(out / "points.csv", records)

@@ -30,6 +30,7 @@ missing for the same reason.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import textwrap
 import zlib
@@ -39,6 +40,8 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
+
+from auv_core.files import write_atomic
 
 #: Two-sided 95% standard normal quantile, Phi^-1(0.975).
 Z95 = 1.959963984540054
@@ -474,18 +477,16 @@ def write_csv(path: str | Path, points: Iterable[Point]) -> Path:
         metric_cols += [f"{group}_{k}" for k in keys]
     columns = [*axis_cols, *metric_cols, *(c for c in OUTCOME_FIELDS if c in outcome_cols)]
 
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="", encoding="utf-8") as f:
-        writer = csv.DictWriter(f, fieldnames=columns, restval="")
-        writer.writeheader()
-        for axes, metrics, outcomes in sections:
-            row = dict(axes)
-            for group, values in metrics.items():
-                row.update({f"{group}_{k}": v for k, v in values.items()})
-            row.update(outcomes)
-            writer.writerow(row)
-    return out
+    buf = io.StringIO(newline="")  # the csv module's own line ends (\r\n), untranslated
+    writer = csv.DictWriter(buf, fieldnames=columns, restval="")
+    writer.writeheader()
+    for axes, metrics, outcomes in sections:
+        row = dict(axes)
+        for group, values in metrics.items():
+            row.update({f"{group}_{k}": v for k, v in values.items()})
+        row.update(outcomes)
+        writer.writerow(row)
+    return write_atomic(path, buf.getvalue())
 
 
 # -- Pareto front -----------------------------------------------------------------------------
