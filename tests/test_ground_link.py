@@ -4,9 +4,11 @@ One controller (``--home 10.5,-20.25,3``) and one lockstep simulator serve the w
 (starting them costs seconds on a 2-core machine). The tests run in file order and each one
 first puts the controller in the state it needs (disarmed, manual, which mission), so any one
 of them can also run alone; the square mission needs the vehicle at rest, so it comes first.
-Every wait is bounded. While the vehicle follows a reference, simulated time runs as fast as
-the exchange allows (about 10x here); each test disarms when done, so that the simulator's
-600 s last the module.
+Every wait is bounded by a deadline that scales with the machine (conftest.scale: generous,
+an allowance for a stall); a wait for the vehicle to get somewhere is bounded in simulated
+time as well. While the vehicle follows a reference, simulated time runs as fast as the
+exchange allows (about 10x here); each test disarms when done, so that the simulator's 600 s
+last the module.
 """
 
 from __future__ import annotations
@@ -14,9 +16,8 @@ from __future__ import annotations
 import math
 import re
 import subprocess
-import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ import pytest
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 
 # isort: split
+from conftest import Processes, auv_ground, free_address, scale
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link.codec import TextAssembler, heartbeat, statustext_chunks
@@ -36,15 +38,16 @@ from auv_core.link.mission import MissionItem
 from auv_core.link.mission_client import clear, download, upload
 from auv_core.link.mission_files import read_mission
 from controller_service.mission import Home
-from ground_tools.run import free_udp_port
 from ground_tools.session import Session
 
-BIN = Path(sys.executable).parent
 HOME = Home(10.5, -20.25, 3.0)
 ACCEPTED, DENIED, UNSUPPORTED = 0, 2, 3
 ARMED_FLAG, MANUAL_FLAG, AUTO_FLAG = 128, 64, 4
 MAV_STATE_ACTIVE = 4
 MANUAL, HOLD, MISSION = 0, 1, 2
+#: Wall-clock allowances (scaled): for an answer to a request, which comes at once unless the
+#: machine stalls, and for a mission flown in lockstep, whose real bound is in simulated time.
+REPLY_S, FLIGHT_S = 10.0, 300.0
 SQUARE_TOML = """\
 name = "square"
 frame = "local_ned"
@@ -56,15 +59,15 @@ waypoints = [
 Point = tuple[float, float, float]
 
 
-def _square(origin: Point = (0.0, 0.0, 2.0), psi: float = 0.0) -> list[Point]:
-    """Four corners of a 20 m square, the first leg along heading ``psi``, turning right.
+def _square(origin: Point = (0.0, 0.0, 2.0), psi: float = 0.0, side: float = 20.0) -> list[Point]:
+    """Four corners of a square (20 m sides), the first leg along heading ``psi``, turning right.
 
     From the simulator's initial state that is (0, 0), (20, 0), (20, 20), (0, 20) at 2 m.
     """
     fwd, right = (math.cos(psi), math.sin(psi)), (-math.sin(psi), math.cos(psi))
     x0, y0, z0 = (round(v, 2) for v in origin)
-    return [(round(x0 + 20 * (a * fwd[0] + b * right[0]), 2),
-             round(y0 + 20 * (a * fwd[1] + b * right[1]), 2), z0)
+    return [(round(x0 + side * (a * fwd[0] + b * right[0]), 2),
+             round(y0 + side * (a * fwd[1] + b * right[1]), 2), z0)
             for a, b in ((0, 0), (1, 0), (1, 1), (0, 1))]  # fmt: skip
 
 
@@ -96,6 +99,7 @@ class Link:
         self.ep = Endpoint.connect(parse_address(address), sysid=sysid, compid=compid)
         self.got: list[tuple[float, Any]] = []  # (wall time, message)
         self.texts: list[tuple[int, str]] = []  # (index in got, whole STATUSTEXT)
+        self.sim_ms: list[tuple[int, int]] = []  # (index in got, LOCAL_POSITION_NED.time_boot_ms)
         self._assembler = TextAssembler()
         self._hello = -math.inf
         self.pump(0.0)
@@ -124,7 +128,9 @@ class Link:
             for msg, _ in self.ep.poll(min(0.05, max(0.0, end - now))):
                 new.append(msg)
                 self.got.append((time.monotonic(), msg))
-                if msg.get_type() == "STATUSTEXT":
+                if msg.get_type() == "LOCAL_POSITION_NED":
+                    self.sim_ms.append((len(self.got) - 1, int(msg.time_boot_ms)))
+                elif msg.get_type() == "STATUSTEXT":
                     whole = self._assembler.add(msg, msg.get_srcSystem())
                     if whole is not None:
                         self.texts.append((len(self.got) - 1, whole))
@@ -137,39 +143,80 @@ class Link:
     def texts_since(self, mark: int) -> list[str]:
         return [t for i, t in self.texts if i >= mark]
 
-    def wait(
-        self, pred: Callable[[Any], bool], timeout: float, what: str, since: int | None = None
-    ) -> Any:
-        """The first message after ``since`` (default: now) with ``pred``; fail after timeout."""
-        start = self.mark() if since is None else since
-        deadline = time.monotonic() + timeout
-        checked = start
+    def sim_time(self, mark: int | None = None) -> float:
+        """Simulated time, s: the latest state received before ``mark`` (default: now), or the
+        first one after it; -inf before any."""
+        mark = self.mark() if mark is None else mark
+        before = [ms for i, ms in self.sim_ms if i < mark]
+        after = [ms for i, ms in self.sim_ms if i >= mark]
+        ms = before[-1] if before else after[0] if after else None
+        return -math.inf if ms is None else ms / 1000.0
+
+    def _until(self, found: Callable[[], Any], timeout: float, sim_s: float | None,
+               since: int, what: Callable[[], str]) -> Any:  # fmt: skip
+        """``found()`` once it is not None; AssertionError after ``scale(timeout)`` of wall
+        time or, with ``sim_s``, once ``sim_s`` of simulated time have passed since ``since``."""
+        deadline = time.monotonic() + scale(timeout)
         while True:
+            got = found()
+            if got is not None:
+                return got
+            if time.monotonic() > deadline:
+                raise AssertionError(f"no {what()} within {scale(timeout):g} s")
+            if sim_s is not None and self.sim_time() - self.sim_time(since) > sim_s:
+                raise AssertionError(f"no {what()} within {sim_s:g} s of simulated time")
+            self.pump(0.05)
+
+    def wait(
+        self,
+        pred: Callable[[Any], bool],
+        timeout: float,
+        what: str,
+        since: int | None = None,
+        *,
+        sim_s: float | None = None,
+    ) -> Any:
+        """The first message after ``since`` (default: now) with ``pred``; fail after
+        ``scale(timeout)`` of wall time, or ``sim_s`` of simulated time."""
+        start = self.mark() if since is None else since
+        checked = start
+
+        def found() -> Any:
+            nonlocal checked
             for _, msg in self.got[checked:]:
                 if pred(msg):
                     return msg
             checked = len(self.got)
-            if time.monotonic() > deadline:
-                raise AssertionError(f"no {what} within {timeout:g} s")
-            self.pump(0.05)
+            return None
 
-    def wait_text(self, needle: str, timeout: float, since: int | None = None) -> str:
+        return self._until(found, timeout, sim_s, start, lambda: what)
+
+    def wait_text(
+        self, needle: str, timeout: float, since: int | None = None, *, sim_s: float | None = None
+    ) -> str:
+        """The first whole STATUSTEXT after ``since`` with ``needle`` in it (deadlines as
+        :meth:`wait`)."""
         start = self.mark() if since is None else since
-        deadline = time.monotonic() + timeout
-        while True:
-            for text in self.texts_since(start):
-                if needle in text:
-                    return text
-            if time.monotonic() > deadline:
-                raise AssertionError(f"no STATUSTEXT with {needle!r} within {timeout:g} s: "
-                                     f"{self.texts_since(start)}")  # fmt: skip
-            self.pump(0.05)
 
-    def ack(self, command: int, since: int, timeout: float = 5.0) -> Any:
+        def found() -> str | None:
+            return next((t for t in self.texts_since(start) if needle in t), None)
+
+        def what() -> str:
+            return f"STATUSTEXT with {needle!r} (got {self.texts_since(start)})"
+
+        return str(self._until(found, timeout, sim_s, start, what))
+
+    def pump_sim(self, seconds: float, timeout: float = FLIGHT_S) -> None:
+        """Receive until ``seconds`` of simulated time have passed (``scale(timeout)`` at most)."""
+        start = self.mark()
+        self._until(lambda: True if self.sim_time() - self.sim_time(start) >= seconds else None,
+                    timeout, None, start, lambda: f"{seconds:g} s of simulated time")  # fmt: skip
+
+    def ack(self, command: int, since: int, timeout: float = REPLY_S) -> Any:
         return self.wait(lambda m: m.get_type() == "COMMAND_ACK" and m.command == command,
                          timeout, f"COMMAND_ACK for {command}", since)  # fmt: skip
 
-    def command(self, command: int, *params: float, timeout: float = 5.0) -> int:
+    def command(self, command: int, *params: float, timeout: float = REPLY_S) -> int:
         """One COMMAND_LONG (loopback does not lose it) and the result of its COMMAND_ACK."""
         mark = self.mark()
         self.send(command_long(command, *params))
@@ -177,7 +224,7 @@ class Link:
         assert (ack.target_system, ack.target_component) == self.ids
         return int(ack.result)
 
-    def next_of(self, kind: str, timeout: float = 3.0) -> Any:
+    def next_of(self, kind: str, timeout: float = REPLY_S) -> Any:
         """The next message of ``kind`` to arrive."""
         return self.wait(lambda m: m.get_type() == kind, timeout, kind)
 
@@ -193,75 +240,25 @@ class Stack:
     tmp: Path
 
 
-def _wait_log(path: Path, text: str, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if text in path.read_text():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"{text!r} not in {path} after {timeout} s:\n{path.read_text()}")
-
-
 @pytest.fixture(scope="module")
-def stack(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Stack]:
-    tmp = tmp_path_factory.mktemp("ground_link")
-    sim_port, ground_port = free_udp_port(), free_udp_port()
-    ctl_log, sim_log = tmp / "ctl.log", tmp / "sim.log"
-    procs: list[subprocess.Popen[bytes]] = []
-    try:
-        with ctl_log.open("w") as fh:
-            procs.append(subprocess.Popen([str(BIN / "auv-controller"), "--vehicle",
-                                           f"127.0.0.1:{sim_port}", "--ground",
-                                           f"127.0.0.1:{ground_port}", "--mission-store", "none",
-                                           "--home", "10.5,-20.25,3"],
-                                          stdout=fh, stderr=subprocess.STDOUT))  # fmt: skip
-        _wait_log(ctl_log, "ground link on", 60)
-        with sim_log.open("w") as fh:
-            procs.append(subprocess.Popen([str(BIN / "auv-sim"), "--listen",
-                                           f"127.0.0.1:{sim_port}", "--lockstep", "--scenario",
-                                           "2", "--initial-state", "0,0,2,0,0,0", "--duration",
-                                           "600"],
-                                          stdout=fh, stderr=subprocess.STDOUT))  # fmt: skip
-        address = f"127.0.0.1:{ground_port}"
-        with Link(address) as link:
-            link.next_of("LOCAL_POSITION_NED", timeout=60)  # the vehicle link runs
-        yield Stack(address, tmp)
-    finally:
-        for proc in reversed(procs):
-            proc.terminate()
-            try:
-                proc.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+def stack(module_processes: Processes) -> Stack:
+    ctl = module_processes.controller("--mission-store", "none", "--home", "10.5,-20.25,3")
+    module_processes.simulator("--lockstep", "--scenario", "2", "--initial-state", "0,0,2,0,0,0",
+                               "--duration", "600", port=ctl.vehicle_port)  # fmt: skip
+    with Link(ctl.address) as link:
+        link.next_of("LOCAL_POSITION_NED", timeout=60.0)  # the vehicle link runs
+    return Stack(ctl.address, module_processes.workdir)
 
 
-def _ground(
-    link: Link | None, *args: str, timeout: float = 60.0
-) -> subprocess.CompletedProcess[str]:
+def _ground(link: Link | None, *args: str) -> subprocess.CompletedProcess[str]:
     """``auv-ground ARGS``, while ``link`` keeps receiving (so nothing it is sent is lost)."""
-    proc = subprocess.Popen([str(BIN / "auv-ground"), *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)  # fmt: skip
-    deadline = time.monotonic() + timeout
-    try:
-        while proc.poll() is None:
-            assert time.monotonic() < deadline, f"auv-ground {args} still running after {timeout} s"
-            if link is not None:
-                link.pump(0.05)
-            else:
-                time.sleep(0.05)
-        out, err = proc.communicate(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
+    return auv_ground(*args, while_running=None if link is None else lambda: link.pump(0.05))
 
 
 def _upload(stack: Stack, items: list[MissionItem]) -> None:
     ep = Endpoint.connect(parse_address(stack.address), sysid=255, compid=190)
     try:
-        upload(ep, items, timeout_s=10.0)
+        upload(ep, items, timeout_s=scale(30.0))
     finally:
         ep.close()
 
@@ -269,7 +266,7 @@ def _upload(stack: Stack, items: list[MissionItem]) -> None:
 def _clear(stack: Stack) -> None:
     ep = Endpoint.connect(parse_address(stack.address), sysid=255, compid=190)
     try:
-        clear(ep)
+        clear(ep, timeout_s=scale(30.0))
     finally:
         ep.close()
 
@@ -316,11 +313,12 @@ def test_a_local_square_uploaded_armed_and_started_with_auv_ground_runs_to_its_e
             assert start.returncode == 0 and "start: ACCEPTED" in start.stdout, start.stderr
             hb_mark = link.mark()
             assert link.command(512, 0) == ACCEPTED  # a HEARTBEAT now, while the mission runs
-            hb = link.wait(_is("HEARTBEAT"), 2.0, "HEARTBEAT", since=hb_mark)
-            done = link.wait_text("mission complete", 60.0, since=mark)
+            hb = link.wait(_is("HEARTBEAT"), REPLY_S, "HEARTBEAT", since=hb_mark)
+            # About 70 s of simulated time from the start: 80 m at 1.5 m/s and the turns.
+            done = link.wait_text("mission complete", FLIGHT_S, since=mark, sim_s=240.0)
             done_at = link.mark()
-            hold = link.wait(_is("HEARTBEAT", custom_mode=HOLD), 3.0, "HEARTBEAT in hold")
-            link.wait(_is("MISSION_CURRENT", mission_state=5), 3.0, "MISSION_CURRENT complete")
+            hold = link.wait(_is("HEARTBEAT", custom_mode=HOLD), REPLY_S, "HEARTBEAT in hold")
+            link.wait(_is("MISSION_CURRENT", mission_state=5), REPLY_S, "MISSION_CURRENT complete")
         finally:
             link.command(400, 0.0)
             link.command(511, 32, 0)
@@ -362,12 +360,14 @@ def test_a_local_square_uploaded_armed_and_started_with_auv_ground_runs_to_its_e
 def test_set_current_while_running_and_out_of_range(stack: Stack) -> None:
     with Link(stack.address) as link:
         _quiet(link)
-        _upload(stack, read_mission(_square_file(stack.tmp)))
+        # 100 m sides: the mission must still run when the last restart comes, and the legs
+        # left after the first one take minutes of simulated time, not seconds.
+        _upload(stack, read_mission(_square_file(stack.tmp, _square(side=100.0))))
         assert link.command(400, 1.0) == ACCEPTED
         try:
             mark = link.mark()
             assert link.command(300, 0, 0) == ACCEPTED
-            link.wait_text("mission clock started", 5.0, since=mark)
+            link.wait_text("mission clock started", REPLY_S, since=mark)
             # The command and a MISSION_CURRENT request in one datagram: the controller handles
             # both before the next state, so the reply shows what the command did.
             mark = link.mark()
@@ -376,29 +376,29 @@ def test_set_current_while_running_and_out_of_range(stack: Stack) -> None:
             req_ack = link.ack(512, mark)
             assert int(req_ack.result) == ACCEPTED
             after = next(i for i, (_, m) in enumerate(link.got) if m is req_ack)
-            cur = link.wait(_is("MISSION_CURRENT"), 2.0, "MISSION_CURRENT", since=after)
+            cur = link.wait(_is("MISSION_CURRENT"), REPLY_S, "MISSION_CURRENT", since=after)
             assert (cur.seq, cur.total, cur.mission_state) == (3, 5, 3)
-            link.wait_text("mission restarted at item 3", 2.0, since=mark)
+            link.wait_text("mission restarted at item 3", REPLY_S, since=mark)
 
             mark = link.mark()
             assert link.command(224, 9) == DENIED  # items 0..4 only
-            assert "no mission item 9" in link.wait_text("no mission item", 2.0, since=mark)
-            hb = link.wait(_is("HEARTBEAT"), 2.0, "HEARTBEAT")
+            assert "no mission item 9" in link.wait_text("no mission item", REPLY_S, since=mark)
+            hb = link.wait(_is("HEARTBEAT"), REPLY_S, "HEARTBEAT")
             assert hb.custom_mode == MISSION and hb.base_mode & ARMED_FLAG  # still running
 
             # MISSION_SET_CURRENT is answered with a MISSION_CURRENT: with the 1 Hz stream off,
             # the reply is the only one that can come.
             assert link.command(511, 42, -1) == ACCEPTED
-            link.pump(0.3)
+            link.pump(scale(0.3))
             mark = link.mark()
             link.send(mavlink.MAVLink_mission_set_current_message(1, 1, 2))
-            cur = link.wait(_is("MISSION_CURRENT"), 2.0, "MISSION_CURRENT", since=mark)
+            cur = link.wait(_is("MISSION_CURRENT"), REPLY_S, "MISSION_CURRENT", since=mark)
             assert (cur.seq, cur.total) == (2, 5)
-            link.wait_text("mission restarted at item 2", 2.0, since=mark)
+            link.wait_text("mission restarted at item 2", REPLY_S, since=mark)
 
             mark = link.mark()
             link.send(mavlink.MAVLink_mission_set_current_message(1, 1, 7))
-            nak = link.wait(_is("MISSION_ACK"), 2.0, "MISSION_ACK", since=mark)
+            nak = link.wait(_is("MISSION_ACK"), REPLY_S, "MISSION_ACK", since=mark)
             assert nak.type == mavlink.MAV_MISSION_INVALID_SEQUENCE
             assert (nak.target_system, nak.target_component) == link.ids
         finally:
@@ -412,10 +412,10 @@ def test_do_set_mission_current_emits_mission_current(stack: Stack) -> None:
         _upload(stack, read_mission(_square_file(stack.tmp)))
         try:
             assert link.command(511, 42, -1) == ACCEPTED  # no stream: only an emitted one
-            link.pump(0.3)
+            link.pump(scale(0.3))
             mark = link.mark()
             assert link.command(224, 2) == ACCEPTED
-            cur = link.wait(_is("MISSION_CURRENT"), 1.5, "MISSION_CURRENT", since=mark)
+            cur = link.wait(_is("MISSION_CURRENT"), REPLY_S, "MISSION_CURRENT", since=mark)
             assert cur.seq == 2
         finally:
             link.command(511, 42, 0)
@@ -426,7 +426,7 @@ def test_every_command_is_answered_to_its_own_sender(stack: Stack) -> None:
     with Link(stack.address, 255, 190) as a, Link(stack.address, 254, 1) as b:
         _quiet(a)
         _upload(stack, read_mission(_square_file(stack.tmp)))  # a mission: only arming is missing
-        b.pump(0.2)
+        b.pump(scale(0.2))
         mark_a, mark_b = a.mark(), b.mark()
         a.send(
             command_long(300, 0, 0),  # MISSION_START while disarmed
@@ -445,14 +445,14 @@ def test_every_command_is_answered_to_its_own_sender(stack: Stack) -> None:
             b: ({179: UNSUPPORTED, 21: UNSUPPORTED, 176: DENIED, 400: DENIED,
                  192: UNSUPPORTED}, mark_b),
         }  # fmt: skip
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + scale(REPLY_S)
         while time.monotonic() < deadline:
             a.pump(0.05)
             b.pump(0.05)
             if all(len(lk.since(mk, "COMMAND_ACK")) >= len(w) for lk, (w, mk) in want.items()):
                 break
-        a.pump(0.3)  # anything else that might come (a second ACK would be a bug)
-        b.pump(0.3)
+        a.pump(scale(0.3))  # anything else that might come (a second ACK would be a bug)
+        b.pump(scale(0.3))
         for lk, (expected, mk) in want.items():
             acks = lk.since(mk, "COMMAND_ACK")
             assert {int(m.command): int(m.result) for m in acks} == expected
@@ -462,7 +462,7 @@ def test_every_command_is_answered_to_its_own_sender(stack: Stack) -> None:
         assert any("mission start refused: arm first" in t for t in texts), texts
         assert "DO_SET_MODE needs a custom mode: 0 manual, 1 hold, 2 mission" in texts
         assert any("mode 7 unknown" in t for t in texts), texts
-        hb = a.wait(_is("HEARTBEAT"), 2.0, "HEARTBEAT")
+        hb = a.wait(_is("HEARTBEAT"), REPLY_S, "HEARTBEAT")
         assert not hb.base_mode & ARMED_FLAG and hb.custom_mode == MANUAL  # nothing changed
 
 
@@ -474,17 +474,17 @@ def test_requested_messages_and_a_consistent_global_position(stack: Stack) -> No
         for msg_id, kind in ((242, "HOME_POSITION"), (148, "AUTOPILOT_VERSION")):
             mark = link.mark()
             assert link.command(512, msg_id) == ACCEPTED
-            replies[kind] = link.wait(_is(kind), 2.0, kind, since=mark)
+            replies[kind] = link.wait(_is(kind), REPLY_S, kind, since=mark)
         mark = link.mark()
         assert link.command(410) == ACCEPTED  # GET_HOME_POSITION: the same message
-        again = link.wait(_is("HOME_POSITION"), 2.0, "HOME_POSITION", since=mark)
+        again = link.wait(_is("HOME_POSITION"), REPLY_S, "HOME_POSITION", since=mark)
         assert link.command(512, 9999) == UNSUPPORTED
         # Three requests in one datagram: built from the same state (same time_boot_ms).
         mark = link.mark()
         link.send(command_long(512, 33), command_long(512, 32), command_long(512, 30))
-        link.wait(lambda m: len(link.since(mark, "COMMAND_ACK")) == 3, 2.0, "three ACKs", mark)
+        link.wait(lambda m: len(link.since(mark, "COMMAND_ACK")) == 3, REPLY_S, "three ACKs", mark)
         assert [int(m.result) for m in link.since(mark, "COMMAND_ACK")] == [ACCEPTED] * 3
-        link.pump(0.3)
+        link.pump(scale(0.3))
     home = replies["HOME_POSITION"]
     for h in (home, again):
         assert (h.latitude, h.longitude, h.altitude) == (105_000_000, -202_500_000, 3000)
@@ -515,7 +515,7 @@ def test_an_accepted_request_message_is_followed_by_the_message(stack: Stack) ->
         _quiet(link)  # manual: no reference, so no NAV_CONTROLLER_OUTPUT can be built
         mark = link.mark()
         result = link.command(512, 62)
-        link.pump(1.0)
+        link.pump(scale(1.0))
         assert result == 1  # MAV_RESULT_TEMPORARILY_REJECTED: nothing to report yet
         assert result != ACCEPTED or link.since(mark, "NAV_CONTROLLER_OUTPUT")
 
@@ -538,7 +538,7 @@ def test_message_interval_sets_disables_and_restores_a_stream(stack: Stack) -> N
             assert _count(link, "ATTITUDE", 0.3, 1.5) == 0
             mark = link.mark()
             assert link.command(512, 30) == ACCEPTED  # a disabled stream can still be asked
-            link.wait(_is("ATTITUDE"), 2.0, "requested ATTITUDE", since=mark)
+            link.wait(_is("ATTITUDE"), REPLY_S, "requested ATTITUDE", since=mark)
         finally:
             assert link.command(511, 30, 0) == ACCEPTED  # the default rate again
         n = _count(link, "ATTITUDE", 0.3, 2.0)
@@ -571,7 +571,7 @@ def test_deprecated_float_mission_items_upload_and_download(stack: Stack) -> Non
         mark = link.mark()
         link.send(mavlink.MAVLink_mission_count_message(1, 1, len(sent), 0))
         requests: list[tuple[str, int]] = []
-        deadline = time.monotonic() + 10.0
+        deadline = time.monotonic() + scale(30.0)
         ack = None
         while ack is None and time.monotonic() < deadline:
             for m in link.pump(0.05):
@@ -590,19 +590,21 @@ def test_deprecated_float_mission_items_upload_and_download(stack: Stack) -> Non
         assert requests == [("MISSION_REQUEST_INT", 0)] + [
             ("MISSION_REQUEST", s) for s in (1, 2, 3)
         ]
-        link.wait_text("mission of 4 items accepted", 2.0, since=mark)
+        link.wait_text("mission of 4 items accepted", REPLY_S, since=mark)
 
         link.send(mavlink.MAVLink_mission_request_list_message(1, 1, 0))
-        count = link.wait(_is("MISSION_COUNT"), 3.0, "MISSION_COUNT")
+        count = link.wait(_is("MISSION_COUNT"), REPLY_S, "MISSION_COUNT")
         assert count.count == len(sent)
         got = []
         for seq in range(len(sent)):
             mark = link.mark()
             link.send(mavlink.MAVLink_mission_request_message(1, 1, seq, 0))
-            got.append(link.wait(_is("MISSION_ITEM", seq=seq), 3.0, f"MISSION_ITEM {seq}", mark))
+            got.append(
+                link.wait(_is("MISSION_ITEM", seq=seq), REPLY_S, f"MISSION_ITEM {seq}", mark)
+            )
         mark = link.mark()
         link.send(mavlink.MAVLink_mission_request_int_message(1, 1, 2, 0))
-        as_int = link.wait(_is("MISSION_ITEM_INT", seq=2), 3.0, "MISSION_ITEM_INT 2", mark)
+        as_int = link.wait(_is("MISSION_ITEM_INT", seq=2), REPLY_S, "MISSION_ITEM_INT 2", mark)
         link.send(mavlink.MAVLink_mission_ack_message(1, 1, 0, 0))
     for a, b in zip(sent, got, strict=True):
         assert (b.frame, b.command, b.autocontinue) == (a.frame, a.command, a.autocontinue)
@@ -646,7 +648,7 @@ def dive(stack: Stack) -> Dive:
         assert up.returncode == 0, up.stderr
         ep = Endpoint.connect(parse_address(stack.address), sysid=255, compid=190)
         try:
-            items = download(ep)
+            items = download(ep, timeout_s=scale(30.0))
         finally:
             ep.close()
         assert link.command(511, 62, 50_000) == ACCEPTED  # NAV_CONTROLLER_OUTPUT at 20 Hz
@@ -654,8 +656,9 @@ def dive(stack: Stack) -> Dive:
         mark = link.mark()
         try:
             assert link.command(300, 0, 0) == ACCEPTED
-            link.wait_text("mission complete", 60.0, since=mark)
-            link.pump(3.0)  # some of the hold orbit that follows, at the depth it ended at
+            # About 45 s of simulated time: 40 m at 1 m/s, and the transit to the start.
+            link.wait_text("mission complete", FLIGHT_S, since=mark, sim_s=240.0)
+            link.pump_sim(30.0)  # some of the hold orbit that follows, at the depth it ended at
         finally:
             link.command(400, 0.0)
             link.command(511, 62, 0)
@@ -701,19 +704,19 @@ def test_modes_hold_manual_and_mission_without_a_mission(stack: Stack) -> None:
         try:
             res = _ground(link, "mode", "hold", "--connect", addr)
             assert res.returncode == 0 and "mode hold: ACCEPTED" in res.stdout, res.stderr
-            hb = link.wait(_is("HEARTBEAT", custom_mode=HOLD), 3.0, "HEARTBEAT in hold")
+            hb = link.wait(_is("HEARTBEAT", custom_mode=HOLD), REPLY_S, "HEARTBEAT in hold")
             assert hb.base_mode & ARMED_FLAG and hb.system_status == MAV_STATE_ACTIVE
-            link.wait(_is("NAV_CONTROLLER_OUTPUT"), 3.0, "NAV_CONTROLLER_OUTPUT in hold")
+            link.wait(_is("NAV_CONTROLLER_OUTPUT"), REPLY_S, "NAV_CONTROLLER_OUTPUT in hold")
             mark = link.mark()
-            link.pump(1.0)
+            link.pump(scale(1.0))  # a pace, simulated over wall seconds: any window will do
             following = _sim_rate(link, mark)
             assert following > 2.0, following  # a reference: as fast as the exchange allows
 
             res = _ground(link, "mode", "manual", "--connect", addr)
             assert res.returncode == 0 and "mode manual: ACCEPTED" in res.stdout, res.stderr
-            link.pump(0.3)
+            link.pump(scale(0.3))
             mark = link.mark()
-            link.pump(1.5)
+            link.pump(scale(1.5))
             # No reference: no NAV_CONTROLLER_OUTPUT, and the controller answers with the safe
             # output at wall-clock pace (nothing to follow).
             assert link.since(mark, "NAV_CONTROLLER_OUTPUT") == []
@@ -737,7 +740,7 @@ def test_a_long_refusal_travels_in_chunks_and_is_joined_back(stack: Stack) -> No
         _clear(stack)  # nothing to follow: arming is refused with a long reason
         mark = link.mark()
         res = _ground(link, "arm", "--connect", stack.address)
-        link.pump(0.3)
+        link.pump(scale(0.3))
         assert res.returncode == 1 and "arm: DENIED" in res.stdout, (res.stdout, res.stderr)
         chunked: dict[int, list[Any]] = {}
         for m in link.since(mark, "STATUSTEXT"):
@@ -755,8 +758,8 @@ def test_a_long_refusal_travels_in_chunks_and_is_joined_back(stack: Stack) -> No
         assert whole in link.texts_since(mark)
         # ground_tools.session keeps the joined texts too.
         with Session(stack.address) as session:
-            assert session.command(176, 0.0, 1.0, timeout=5.0) == DENIED
-            session.poll(0.3)
+            assert session.command(176, 0.0, 1.0, timeout=scale(REPLY_S)) == DENIED
+            session.poll(scale(0.3))
             assert "DO_SET_MODE needs a custom mode: 0 manual, 1 hold, 2 mission" in session.texts
 
 
@@ -825,8 +828,9 @@ def test_status_once_prints_the_vehicle_and_fails_on_silence(stack: Stack) -> No
     with Link(stack.address) as link:
         _quiet(link)
         _upload(stack, read_mission(_square_file(stack.tmp)))
-        res = _ground(link, "status", "--once", "--connect", stack.address, "--timeout", "5")
-        link.pump(0.3)
+        res = _ground(link, "status", "--once", "--connect", stack.address, "--timeout",
+                      f"{scale(REPLY_S):g}")  # fmt: skip
+        link.pump(scale(0.3))
         assert res.returncode == 0, res.stderr
         f = _fields(res.stdout)
         assert f["mode"] == "MANUAL" and f["armed"] == "disarmed", res.stdout
@@ -842,12 +846,12 @@ def test_status_once_prints_the_vehicle_and_fails_on_silence(stack: Stack) -> No
         assert min(math.dist(shown, (m.x, m.y, m.z)) for m in same) < 0.2, (shown, f["time"])
         assert f["mission"] == "item 0/4 not started", res.stdout
         assert {"time", "speed", "global", "heading"} <= f.keys()
-    silent = f"127.0.0.1:{free_udp_port()}"  # nothing listens there
+    silent = free_address()  # nothing listens there
     t0 = time.monotonic()
     res = _ground(None, "status", "--once", "--connect", silent, "--timeout", "1")
     assert res.returncode == 1 and res.stdout == ""
     assert f"no HEARTBEAT from {silent} within 1 s" in res.stderr
-    assert time.monotonic() - t0 < 15.0  # the 1 s timeout plus the interpreter's start
+    assert time.monotonic() - t0 < scale(15.0)  # the 1 s timeout plus the interpreter's start
 
 
 def test_the_session_hello_is_a_ground_station_heartbeat() -> None:
@@ -855,7 +859,7 @@ def test_the_session_hello_is_a_ground_station_heartbeat() -> None:
     try:
         with Session(f"127.0.0.1:{vehicle.local_address[1]}") as session:
             session.poll(0.05)
-            deadline = time.monotonic() + 2.0
+            deadline = time.monotonic() + scale(REPLY_S)
             beats: list[Any] = []
             while not beats and time.monotonic() < deadline:
                 beats = [m for m, _ in vehicle.poll(0.1) if m.get_type() == "HEARTBEAT"]
@@ -872,7 +876,7 @@ def test_no_mission_is_reported_as_the_spec_says(stack: Stack) -> None:
     with Link(stack.address) as link:
         mark = link.mark()
         assert link.command(512, 42) == ACCEPTED
-        cur = link.wait(_is("MISSION_CURRENT"), 3.0, "MISSION_CURRENT", since=mark)
+        cur = link.wait(_is("MISSION_CURRENT"), REPLY_S, "MISSION_CURRENT", since=mark)
         assert (cur.total, cur.mission_state) == (65535, 1)  # MISSION_STATE_NO_MISSION
 
 
@@ -887,7 +891,6 @@ def test_ping_answers_for_a_live_process_and_fails_on_silence(stack: Stack) -> N
     with Link(stack.address) as link:
         alive = _ground(link, "ping", "--connect", stack.address)
         assert alive.returncode == 0 and "alive (MAV_TYPE 12" in alive.stdout, alive.stderr
-    silent = f"127.0.0.1:{free_udp_port()}"
-    res = subprocess.run([str(BIN / "auv-ground"), "ping", "--connect", silent, "--timeout", "1"],
-                         capture_output=True, text=True, timeout=60, check=False)  # fmt: skip
+    silent = free_address()
+    res = auv_ground("ping", "--connect", silent, "--timeout", "1")
     assert res.returncode == 1 and f"no HEARTBEAT from {silent}" in res.stderr
