@@ -3,30 +3,24 @@
 from __future__ import annotations
 
 import json
-import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
-
-BIN = Path(sys.executable).parent
+from conftest import Processes, auv_ground, program, scale, wait_for_text
 
 
 def test_demo_runs_the_mission_and_matches_reproduce(tmp_path: Path) -> None:
     """Issue 5: the uploaded Scenario 2 mission tracks within 5% of the analytic reproduce."""
     out = tmp_path / "demo"
-    demo = subprocess.run([str(BIN / "auv-ground"), "demo", "--out", str(out)],
-                          capture_output=True, text=True, timeout=600, check=False)  # fmt: skip
+    demo = auv_ground("demo", "--out", str(out), timeout=600.0)
     assert demo.returncode == 0, demo.stderr[-2000:]
     assert "MAE(total)" in demo.stdout and "uploaded 102 items" in demo.stdout
     doc = json.loads((out / "metrics.json").read_text())
     ref = tmp_path / "reproduce.json"
-    rep = subprocess.run([str(BIN / "auv-ground"), "reproduce", "--scenario", "2", "--methods",
-                          "aftfontsmc", "--json", str(ref)],
-                         capture_output=True, text=True, timeout=600, check=False)  # fmt: skip
+    rep = auv_ground("reproduce", "--scenario", "2", "--methods", "aftfontsmc", "--json", str(ref),
+                     timeout=600.0)  # fmt: skip
     assert rep.returncode == 0, rep.stderr[-2000:]
     ours = doc["runs"][0]["mae"]["total"]
     theirs = json.loads(ref.read_text())["runs"][0]["mae"]["total"]
@@ -63,23 +57,18 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
-def test_ctrl_c_stops_the_demo_and_both_processes(tmp_path: Path) -> None:
-    cmd = [str(BIN / "auv-ground"), "demo", "--out", str(tmp_path)]
-    demo = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    assert demo.stdout is not None
-    kids: list[int] = []
-    deadline = time.monotonic() + 120
-    for line in demo.stdout:
-        if "start: ACCEPTED" in line:
-            kids = _children(demo.pid)
-            break
-        assert time.monotonic() < deadline, "the demo did not start its mission"
+def test_ctrl_c_stops_the_demo_and_both_processes(processes: Processes, tmp_path: Path) -> None:
+    demo = processes.start([program("auv-ground"), "demo", "--out", str(tmp_path)],
+                           log="auv-ground-demo.log")  # fmt: skip
+    wait_for_text(demo.log, "start: ACCEPTED", timeout=120.0,
+                  what="the demo did not start its mission", proc=demo.popen)  # fmt: skip
+    kids = _children(demo.pid)
     assert len(kids) == 2  # auv-controller and auv-sim
-    time.sleep(1.0)
-    os.kill(demo.pid, signal.SIGINT)
-    rest = demo.communicate(timeout=60)[0]
-    assert demo.returncode == 130, rest
-    deadline = time.monotonic() + 10
+    # Under way: the controller has started the mission clock on a state of the simulator's.
+    wait_for_text(tmp_path / "controller.log", "mission clock started", timeout=60.0)
+    demo.signal(signal.SIGINT)
+    assert demo.wait(60.0) == 130, demo.text()
+    deadline = time.monotonic() + scale(10.0)
     while any(_alive(k) for k in kids) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not any(_alive(k) for k in kids)

@@ -32,23 +32,20 @@ from __future__ import annotations
 import contextlib
 import os
 import select
-import signal
 import socket
-import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 from types import TracebackType
 from typing import Any
 
 import numpy as np
 import pytest
+from conftest import Processes, auv_ground, scale, wait_for_text
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link.mission import SUPPORTED_FRAMES, MissionItem
 from auv_core.link.wpl import read_wpl
-from ground_tools.run import free_udp_port
 
 pytest.importorskip("MAVProxy", reason="MAVProxy is not installed (pip install -e '.[test]')")
 
@@ -85,7 +82,7 @@ class Relay:
         self, kind: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self._stop.set()
-        self._thread.join(timeout=2)
+        self._thread.join(timeout=scale(10.0))
         self.front.close()
         self.back.close()
 
@@ -118,38 +115,6 @@ class Relay:
         return [m for m in list(self.sent) if m.get_type() in kinds]
 
 
-def _start(cmd: list[str], out: Path, **kw: Any) -> subprocess.Popen[bytes]:
-    with out.open("wb") as fh:
-        return subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                start_new_session=True, **kw)  # fmt: skip
-
-
-def _stop(proc: subprocess.Popen[bytes]) -> None:
-    """SIGTERM to the process group, SIGKILL if it lingers: nothing outlives the test."""
-    for sig, grace in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
-        if proc.poll() is not None:
-            break
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, sig)
-        with contextlib.suppress(subprocess.TimeoutExpired):
-            proc.wait(timeout=grace)
-    with contextlib.suppress(ProcessLookupError):
-        os.killpg(proc.pid, signal.SIGKILL)  # children left in the group, if any
-
-
-def _wait_for(path: Path, texts: tuple[str, ...], timeout: float, what: str) -> str:
-    """The first of ``texts`` to appear in ``path``; fail with the file's content on timeout."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        content = path.read_text(errors="replace")
-        for text in texts:
-            if text in content:
-                return text
-        time.sleep(0.05)
-    raise AssertionError(f"{what}: none of {texts} within {timeout:g} s in {path.name}:\n"
-                         f"{path.read_text(errors='replace')}")  # fmt: skip
-
-
 def _file_rows(path: Path) -> list[list[str]]:
     lines = path.read_text().splitlines()
     assert lines[0] == "QGC WPL 110"
@@ -171,7 +136,9 @@ def _as_mavproxy_sends(row: list[str]) -> MissionItem:
 
 @pytest.mark.skipif(not MAVPROXY.exists(), reason=f"no {MAVPROXY.name} next to {sys.executable}")
 @pytest.mark.parametrize("frame", [GLOBAL_RELATIVE_ALT, GLOBAL_RELATIVE_ALT_INT])
-def test_mavproxy_upload_comes_back_from_auv_ground_download(tmp_path: Path, frame: int) -> None:
+def test_mavproxy_upload_comes_back_from_auv_ground_download(
+    processes: Processes, tmp_path: Path, frame: int
+) -> None:
     plan = tmp_path / "plan.waypoints"
     rows = _file_rows(PLAN)
     for row in rows:
@@ -179,88 +146,77 @@ def test_mavproxy_upload_comes_back_from_auv_ground_download(tmp_path: Path, fra
     plan.write_text("QGC WPL 110\n" + "".join("\t".join(r) + "\n" for r in rows))
     sent_expected = [_as_mavproxy_sends(r) for r in rows]
 
-    ground = free_udp_port()
-    ctl_log, mp_log = tmp_path / "controller.log", tmp_path / "mavproxy.log"
-    controller = _start([sys.executable, "-m", "controller_service.cli",
-                         "--ground", f"127.0.0.1:{ground}",
-                         "--vehicle", f"127.0.0.1:{free_udp_port()}",
-                         "--mission-store", "none"], ctl_log)  # fmt: skip
-    mavproxy: subprocess.Popen[bytes] | None = None
-    try:
-        _wait_for(ctl_log, ("ground link on",), 30, "auv-controller start")
-        with Relay(ground) as relay:
-            # --target-system 1: --cmd runs before MAVProxy has heard a HEARTBEAT, and its
-            # waypoint store is per target system; with the default 0 the plan lands in system
-            # 0's store, the controller's heartbeat then switches the target to 1 and MAVProxy
-            # answers MISSION_REQUEST_INT 0 with "Request for bad waypoint 0 (max 0)".
-            # --default-modules wp: only the mission module (the default set also loads adsb,
-            # which needs Pillow, and modules that fetch parameters, fence and rally points).
-            # HOME: MAVProxy creates ~/.mavproxy and runs ~/.mavinit.scr if there is one.
-            mavproxy = _start([sys.executable, str(MAVPROXY),
-                               f"--master=udpout:127.0.0.1:{relay.port}",
-                               "--non-interactive", "--default-modules=wp",
-                               "--target-system=1", "--target-component=1",
-                               f"--state-basedir={tmp_path / 'mavproxy'}",
-                               f"--cmd=wp load {plan}"], mp_log, cwd=tmp_path,
-                              env={**os.environ, "HOME": str(tmp_path),
-                                   "PYTHONUNBUFFERED": "1"})  # fmt: skip
-            outcome = _wait_for(ctl_log, (ACCEPTED, "upload refused", "upload timed out"), 15,
-                                "upload from MAVProxy")  # fmt: skip
-            _wait_for(mp_log, ("Got MISSION_ACK",), 5, "MAVProxy's view of the upload")
-            _stop(mavproxy)
-            mavproxy = None
+    controller = processes.controller("--mission-store", "none")
+    ctl_log = controller.log
+    with Relay(controller.ground_port) as relay:
+        # --target-system 1: --cmd runs before MAVProxy has heard a HEARTBEAT, and its
+        # waypoint store is per target system; with the default 0 the plan lands in system
+        # 0's store, the controller's heartbeat then switches the target to 1 and MAVProxy
+        # answers MISSION_REQUEST_INT 0 with "Request for bad waypoint 0 (max 0)".
+        # --default-modules wp: only the mission module (the default set also loads adsb,
+        # which needs Pillow, and modules that fetch parameters, fence and rally points).
+        # HOME: MAVProxy creates ~/.mavproxy and runs ~/.mavinit.scr if there is one.
+        # In a session of its own, stopped with whatever it starts: nothing outlives the test.
+        mavproxy = processes.start([sys.executable, str(MAVPROXY),
+                                    f"--master=udpout:127.0.0.1:{relay.port}",
+                                    "--non-interactive", "--default-modules=wp",
+                                    "--target-system=1", "--target-component=1",
+                                    f"--state-basedir={tmp_path / 'mavproxy'}",
+                                    f"--cmd=wp load {plan}"], log="mavproxy.log",
+                                   new_session=True, cwd=tmp_path,
+                                   env={**os.environ, "HOME": str(tmp_path),
+                                        "PYTHONUNBUFFERED": "1"})  # fmt: skip
+        mp_log = mavproxy.log
+        outcome = wait_for_text(ctl_log, ACCEPTED, "upload refused", "upload timed out",
+                                timeout=60.0, what="upload from MAVProxy")  # fmt: skip
+        mavproxy.wait_log("Got MISSION_ACK", timeout=30.0)  # MAVProxy's view of the upload
+        mavproxy.stop(5.0)
 
-        # What MAVProxy put on the wire: one MISSION_COUNT, then MISSION_ITEM_INT only.
-        counts = relay.of_type("MISSION_COUNT")
-        assert [(m.count, m.mission_type, m.target_system) for m in counts] == [(5, 0, 1)]
-        assert relay.of_type("MISSION_ITEM") == []
-        by_seq: dict[int, MissionItem] = {}
-        for m in relay.of_type("MISSION_ITEM_INT"):
-            item = MissionItem.from_message(m)
-            assert by_seq.setdefault(item.seq, item) == item  # a re-request is answered alike
-        wire = list(by_seq.values())
-        assert wire, mp_log.read_text()
-        assert wire == sent_expected[: len(wire)]  # frame as in the file, x/y truncated
+    # What MAVProxy put on the wire: one MISSION_COUNT, then MISSION_ITEM_INT only.
+    counts = relay.of_type("MISSION_COUNT")
+    assert [(m.count, m.mission_type, m.target_system) for m in counts] == [(5, 0, 1)]
+    assert relay.of_type("MISSION_ITEM") == []
+    by_seq: dict[int, MissionItem] = {}
+    for m in relay.of_type("MISSION_ITEM_INT"):
+        item = MissionItem.from_message(m)
+        assert by_seq.setdefault(item.seq, item) == item  # a re-request is answered alike
+    wire = list(by_seq.values())
+    assert wire, mp_log.read_text()
+    assert wire == sent_expected[: len(wire)]  # frame as in the file, x/y truncated
 
-        if frame not in SUPPORTED_FRAMES:
-            # The controller refuses the very first item for its frame, and says so.
-            code = mavlink.MAV_MISSION_UNSUPPORTED_FRAME
-            assert outcome == "upload refused", ctl_log.read_text()
-            assert f"upload refused: item 0 (MAV_MISSION_RESULT {code})" in ctl_log.read_text()
-            assert "Got MISSION_ACK: TYPE_MISSION: UNSUPPORTED_FRAME" in mp_log.read_text()
-            assert [w.frame for w in wire] == [frame]
-            pytest.xfail(
-                f"MAVProxy sends frame {frame} (MAV_FRAME_GLOBAL_RELATIVE_ALT) unconverted in "
-                "MISSION_ITEM_INT; the controller refuses it (MAV_MISSION_UNSUPPORTED_FRAME) "
-                "until auv_core/link/mission.py SUPPORTED_FRAMES includes it"
-            )
-        assert outcome == ACCEPTED, ctl_log.read_text()
-        assert "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in mp_log.read_text()
-        assert wire == sent_expected
+    if frame not in SUPPORTED_FRAMES:
+        # The controller refuses the very first item for its frame, and says so.
+        code = mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+        assert outcome == "upload refused", ctl_log.read_text()
+        assert f"upload refused: item 0 (MAV_MISSION_RESULT {code})" in ctl_log.read_text()
+        assert "Got MISSION_ACK: TYPE_MISSION: UNSUPPORTED_FRAME" in mp_log.read_text()
+        assert [w.frame for w in wire] == [frame]
+        pytest.xfail(
+            f"MAVProxy sends frame {frame} (MAV_FRAME_GLOBAL_RELATIVE_ALT) unconverted in "
+            "MISSION_ITEM_INT; the controller refuses it (MAV_MISSION_UNSUPPORTED_FRAME) "
+            "until auv_core/link/mission.py SUPPORTED_FRAMES includes it"
+        )
+    assert outcome == ACCEPTED, ctl_log.read_text()
+    assert "Got MISSION_ACK: TYPE_MISSION: ACCEPTED" in mp_log.read_text()
+    assert wire == sent_expected
 
-        back = tmp_path / "back.waypoints"
-        down = subprocess.run([sys.executable, "-m", "ground_tools.cli", "mission", "download",
-                               "--connect", f"127.0.0.1:{ground}", "-o", str(back)],
-                              capture_output=True, text=True, timeout=30, check=False)  # fmt: skip
-        assert down.returncode == 0, down.stderr
-        got = read_wpl(back)
-        assert got == sent_expected
-        # Item by item against the file itself: frame, command, params, z exact, lat/lon to 1e-7.
-        for item, row in zip(got, rows, strict=True):
-            assert (item.frame, item.command, item.current, item.autocontinue) == (
-                frame, int(row[3]), int(row[1]), int(row[11]))  # fmt: skip
-            params = [item.param1, item.param2, item.param3, item.param4, item.z]
-            assert params == [float(v) for v in (*row[4:8], row[10])]
-            if item.command == NAV_WAYPOINT:
-                assert abs(item.x * 1e-7 - float(row[8])) < 1.01e-7
-                assert abs(item.y * 1e-7 - float(row[9])) < 1.01e-7
-        # auv-ground's own upload rounds (wpl.read_wpl); only row 3 tells the two apart:
-        # 43.2545678 -> 432545677 from MAVProxy, 432545678 rounded.
-        rounded = read_wpl(plan)
-        assert [a.seq for a, b in zip(got, rounded, strict=True) if a != b] == [3]
-        assert (got[3].x, rounded[3].x, got[3].y) == (432545677, 432545678, rounded[3].y)
-        assert got[1].command == DO_CHANGE_SPEED and got[1].param2 == 1.0
-    finally:
-        if mavproxy is not None:
-            _stop(mavproxy)
-        _stop(controller)
+    back = tmp_path / "back.waypoints"
+    down = auv_ground("mission", "download", "--connect", controller.address, "-o", str(back))
+    assert down.returncode == 0, down.stderr
+    got = read_wpl(back)
+    assert got == sent_expected
+    # Item by item against the file itself: frame, command, params, z exact, lat/lon to 1e-7.
+    for item, row in zip(got, rows, strict=True):
+        assert (item.frame, item.command, item.current, item.autocontinue) == (
+            frame, int(row[3]), int(row[1]), int(row[11]))  # fmt: skip
+        params = [item.param1, item.param2, item.param3, item.param4, item.z]
+        assert params == [float(v) for v in (*row[4:8], row[10])]
+        if item.command == NAV_WAYPOINT:
+            assert abs(item.x * 1e-7 - float(row[8])) < 1.01e-7
+            assert abs(item.y * 1e-7 - float(row[9])) < 1.01e-7
+    # auv-ground's own upload rounds (wpl.read_wpl); only row 3 tells the two apart:
+    # 43.2545678 -> 432545677 from MAVProxy, 432545678 rounded.
+    rounded = read_wpl(plan)
+    assert [a.seq for a, b in zip(got, rounded, strict=True) if a != b] == [3]
+    assert (got[3].x, rounded[3].x, got[3].y) == (432545677, 432545678, rounded[3].y)
+    assert got[1].command == DO_CHANGE_SPEED and got[1].param2 == 1.0

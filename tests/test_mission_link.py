@@ -3,19 +3,16 @@
 from __future__ import annotations
 
 import subprocess
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import Processes, auv_ground, scale
 
 from auv_core.link.mission import MissionItem
 from auv_core.link.wpl import read_wpl
-from ground_tools.run import free_udp_port
-
-BIN = Path(sys.executable).parent
 
 WPL = """QGC WPL 110
 0\t1\t1\t16\t0\t0\t0\tnan\t0.0000\t0.0000\t2.0\t1
@@ -25,34 +22,10 @@ WPL = """QGC WPL 110
 """
 
 
-def _start_controller(
-    tmp_path: Path, *extra: str, log_name: str = "ctl.log"
-) -> tuple[subprocess.Popen[bytes], str, Path]:
-    """An auv-controller on free loopback ports, once it serves its ground link."""
-    port = free_udp_port()
-    log = tmp_path / log_name
-    with log.open("w") as fh:
-        proc = subprocess.Popen([str(BIN / "auv-controller"), "--vehicle",
-                                 f"127.0.0.1:{free_udp_port()}", "--ground", f"127.0.0.1:{port}",
-                                 *extra], stdout=fh, stderr=subprocess.STDOUT)  # fmt: skip
-    deadline = time.monotonic() + 120
-    while "ground link on" not in log.read_text() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    return proc, f"127.0.0.1:{port}", log
-
-
-def _stop(proc: subprocess.Popen[bytes]) -> None:
-    proc.terminate()
-    proc.wait(timeout=20)
-
-
 @pytest.fixture
-def controller(tmp_path: Path):  # type: ignore[no-untyped-def]
-    proc, address, log = _start_controller(
-        tmp_path, "--mission-store", str(tmp_path / "store.waypoints")
-    )
-    yield address, log
-    _stop(proc)
+def controller(processes: Processes, tmp_path: Path) -> tuple[str, Path]:
+    ctl = processes.controller("--mission-store", str(tmp_path / "store.waypoints"))
+    return ctl.address, ctl.log
 
 
 def _f32(item: MissionItem) -> MissionItem:
@@ -61,11 +34,10 @@ def _f32(item: MissionItem) -> MissionItem:
 
 
 def _mission(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(BIN / "auv-ground"), "mission", *args], capture_output=True,
-                          text=True, timeout=60, check=False)  # fmt: skip
+    return auv_ground("mission", *args)
 
 
-def test_upload_download_clear_round_trip(controller, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_upload_download_clear_round_trip(controller: tuple[str, Path], tmp_path: Path) -> None:
     address, log = controller
     src, back = tmp_path / "plan.waypoints", tmp_path / "back.waypoints"
     src.write_text(WPL)
@@ -82,7 +54,9 @@ def test_upload_download_clear_round_trip(controller, tmp_path: Path) -> None:  
     assert empty.returncode == 0 and "0 items" in empty.stdout
 
 
-def test_rejected_upload_keeps_the_active_mission(controller, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+def test_rejected_upload_keeps_the_active_mission(
+    controller: tuple[str, Path], tmp_path: Path
+) -> None:
     address, _ = controller
     good, bad = tmp_path / "good.waypoints", tmp_path / "bad.waypoints"
     good.write_text(WPL)
@@ -110,7 +84,7 @@ def _ack(address: str, command: int, *params: float) -> int:
     ep = Endpoint.connect(parse_address(address), sysid=255, compid=190)
     try:
         ep.send(command_long(command, *params))
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + scale(10.0)
         while time.monotonic() < deadline:
             for msg, _ in ep.poll(0.1):
                 if msg.get_type() == "COMMAND_ACK" and msg.command == command:
@@ -121,40 +95,29 @@ def _ack(address: str, command: int, *params: float) -> int:
         ep.close()
 
 
-def test_arm_disarm_and_unsupported_commands(tmp_path: Path) -> None:
-    proc, address, _ = _start_controller(tmp_path, "--mission-store", "none", "--scenario", "2")
-    try:
-        arm = subprocess.run([str(BIN / "auv-ground"), "arm", "--connect", address],
-                             capture_output=True, text=True, timeout=30, check=False)  # fmt: skip
-        assert arm.returncode == 0 and "ACCEPTED" in arm.stdout, arm.stderr
-        assert _ack(address, 400, 0.0) == 0  # disarm: ACCEPTED
-        assert _ack(address, 21) == 3  # NAV_LAND: UNSUPPORTED, not silence
-        assert _ack(address, 511, 32, 100_000) == 0  # LOCAL_POSITION_NED at 10 Hz: ACCEPTED
-        assert _ack(address, 511, 999, 100_000) == 3  # a message it does not stream
-    finally:
-        _stop(proc)
-    bare, bare_address, _ = _start_controller(  # nothing to follow
-        tmp_path, "--mission-store", "none", log_name="bare.log"
-    )
-    try:
-        assert _ack(bare_address, 400, 1.0) == 2  # arming DENIED
-    finally:
-        _stop(bare)
+def test_arm_disarm_and_unsupported_commands(processes: Processes) -> None:
+    ctl = processes.controller("--mission-store", "none", "--scenario", "2")
+    address = ctl.address
+    arm = auv_ground("arm", "--connect", address)
+    assert arm.returncode == 0 and "ACCEPTED" in arm.stdout, arm.stderr
+    assert _ack(address, 400, 0.0) == 0  # disarm: ACCEPTED
+    assert _ack(address, 21) == 3  # NAV_LAND: UNSUPPORTED, not silence
+    assert _ack(address, 511, 32, 100_000) == 0  # LOCAL_POSITION_NED at 10 Hz: ACCEPTED
+    assert _ack(address, 511, 999, 100_000) == 3  # a message it does not stream
+    ctl.stop()
+    bare = processes.controller("--mission-store", "none", log="bare.log")  # nothing to follow
+    assert _ack(bare.address, 400, 1.0) == 2  # arming DENIED
 
 
-def test_active_mission_survives_a_restart(tmp_path: Path) -> None:
+def test_active_mission_survives_a_restart(processes: Processes, tmp_path: Path) -> None:
     store, plan = tmp_path / "store.waypoints", tmp_path / "plan.waypoints"
     plan.write_text(WPL)
     for attempt in range(2):
-        proc, address, log = _start_controller(
-            tmp_path, "--mission-store", str(store), log_name=f"ctl{attempt}.log"
-        )
-        try:
-            if attempt == 0:
-                assert _mission("upload", str(plan), "--connect", address).returncode == 0
-            else:
-                assert "active mission of 4 items" in log.read_text()
-                down = _mission("download", "--connect", address)
-                assert "4 items" in down.stdout
-        finally:
-            _stop(proc)
+        ctl = processes.controller("--mission-store", str(store), log=f"ctl{attempt}.log")
+        if attempt == 0:
+            assert _mission("upload", str(plan), "--connect", ctl.address).returncode == 0
+        else:
+            assert "active mission of 4 items" in ctl.text()
+            down = _mission("download", "--connect", ctl.address)
+            assert "4 items" in down.stdout
+        ctl.stop()

@@ -9,13 +9,10 @@ answered with the MAV_MISSION_RESULT of the field at fault and a STATUSTEXT nami
 from __future__ import annotations
 
 import math
-import subprocess
-import sys
 import time
-from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
+from conftest import Processes, scale
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (MAVLink 2 before pymavlink loads)
@@ -24,9 +21,7 @@ from auv_core.link.codec import TextAssembler
 from auv_core.link.endpoint import Endpoint, parse_address
 from auv_core.link.mission import MissionItem
 from auv_core.link.mission_client import download, upload
-from ground_tools.run import free_udp_port
 
-BIN = Path(sys.executable).parent
 GOOD = [
     MissionItem(0, 1, 16, 1, 1, 0.0, 1.0, 0.0, math.nan, 0, 0, 2.0),
     MissionItem(1, 1, 16, 0, 1, 0.0, 1.0, 0.0, math.nan, 300_000, 0, 2.0),
@@ -35,20 +30,8 @@ GOOD = [
 
 
 @pytest.fixture(scope="module")
-def ground(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
-    tmp = tmp_path_factory.mktemp("rejections")
-    port = free_udp_port()
-    log = tmp / "ctl.log"
-    cmd = [str(BIN / "auv-controller"), "--vehicle", f"127.0.0.1:{free_udp_port()}",
-           "--ground", f"127.0.0.1:{port}", "--mission-store", "none"]  # fmt: skip
-    with log.open("w") as fh:
-        proc = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 120
-    while "ground link on" not in log.read_text() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    yield f"127.0.0.1:{port}"
-    proc.terminate()
-    proc.wait(timeout=20)
+def ground(module_processes: Processes) -> str:
+    return module_processes.controller("--mission-store", "none").address
 
 
 def _client(address: str) -> Endpoint:
@@ -60,7 +43,7 @@ def _upload_raw(ep: Endpoint, items: list[MissionItem], *, stop_after: int | Non
     client then fell silent until the vehicle gave up."""
     ep.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
     sent = 0
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + scale(30.0)
     while time.monotonic() < deadline:
         for msg, _ in ep.poll(0.1):
             kind = msg.get_type()
@@ -94,9 +77,9 @@ def _replace(i: int, **kw: object) -> list[MissionItem]:
 def test_an_invalid_item_is_refused_and_the_mission_stays(ground, items, result) -> None:  # type: ignore[no-untyped-def]
     ep = _client(ground)
     try:
-        upload(ep, GOOD)
+        upload(ep, GOOD, timeout_s=scale(30.0))
         assert _upload_raw(ep, items) == result
-        assert len(download(ep)) == len(GOOD)
+        assert len(download(ep, timeout_s=scale(30.0))) == len(GOOD)
     finally:
         ep.close()
 
@@ -104,14 +87,14 @@ def test_an_invalid_item_is_refused_and_the_mission_stays(ground, items, result)
 def test_a_count_beyond_capacity_is_no_space(ground: str) -> None:
     ep = _client(ground)
     try:
-        upload(ep, GOOD)
+        upload(ep, GOOD, timeout_s=scale(30.0))
         ep.send(mavlink.MAVLink_mission_count_message(1, 1, 1001, 0))
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + scale(10.0)
         acks = []
         while not acks and time.monotonic() < deadline:
             acks = [m for m, _ in ep.poll(0.1) if m.get_type() == "MISSION_ACK"]
         assert acks and acks[0].type == mavlink.MAV_MISSION_NO_SPACE
-        assert len(download(ep)) == len(GOOD)
+        assert len(download(ep, timeout_s=scale(30.0))) == len(GOOD)
     finally:
         ep.close()
 
@@ -119,12 +102,12 @@ def test_a_count_beyond_capacity_is_no_space(ground: str) -> None:
 def test_an_upload_that_stops_mid_way_times_out_and_the_mission_stays(ground: str) -> None:
     ep = _client(ground)
     try:
-        upload(ep, GOOD)
+        upload(ep, GOOD, timeout_s=scale(30.0))
         longer = [*GOOD, MissionItem(3, 1, 16, 0, 1, 0.0, 1.0, 0.0, math.nan, 0, 500_000, 3.0)]
         t0 = time.monotonic()
         assert _upload_raw(ep, longer, stop_after=2) == mavlink.MAV_MISSION_OPERATION_CANCELLED
         assert time.monotonic() - t0 > 5.0  # it re-requested item 2 before it gave up
-        got = download(ep)
+        got = download(ep, timeout_s=scale(30.0))
         assert [it.x for it in got] == [it.x for it in GOOD]
     finally:
         ep.close()
@@ -132,17 +115,17 @@ def test_an_upload_that_stops_mid_way_times_out_and_the_mission_stays(ground: st
 
 def _upload_refused(ep: Endpoint, items: list[MissionItem]) -> tuple[int, list[str]]:
     """Upload by hand; the MISSION_ACK type and the whole STATUSTEXTs that came with it (until
-    one says the upload was refused, or 5 s after the ACK)."""
+    one says the upload was refused, or 10 s (scaled) after the ACK)."""
     ep.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
     joiner, texts, result = TextAssembler(), [], None
-    deadline = time.monotonic() + 30
+    deadline = time.monotonic() + scale(30.0)
     while time.monotonic() < deadline:
         for msg, _ in ep.poll(0.1):
             kind = msg.get_type()
             if kind == "MISSION_REQUEST_INT" and result is None:
                 ep.send(items[msg.seq].to_message((1, 1)))
             elif kind == "MISSION_ACK" and result is None:
-                result, deadline = int(msg.type), time.monotonic() + 5
+                result, deadline = int(msg.type), time.monotonic() + scale(10.0)
             elif kind == "STATUSTEXT" and (text := joiner.add(msg)) is not None:
                 texts.append(text)
         if result is not None and any("upload refused" in t for t in texts):
@@ -178,11 +161,13 @@ def test_a_mission_beyond_the_vehicle_is_refused_naming_the_item(  # type: ignor
 ) -> None:
     ep = _client(ground)
     try:
-        upload(ep, GOOD)
+        upload(ep, GOOD, timeout_s=scale(30.0))
         got, texts = _upload_refused(ep, items)
         assert got == result
         assert any(text in t for t in texts), texts
-        assert [it.z for it in download(ep)] == [it.z for it in GOOD]  # the old mission stays
+        assert [it.z for it in download(ep, timeout_s=scale(30.0))] == [
+            it.z for it in GOOD
+        ]  # the old mission stays
     finally:
         ep.close()
 
@@ -192,11 +177,11 @@ def test_the_speed_limit_is_gdn_umax_as_it_is_now(ground: str) -> None:
     slow = _with(1, MissionItem(1, 2, 178, 0, 1, 1.0, 1.2, -1.0, 0.0, 0, 0, 0.0))
     try:
         assert _upload_raw(ep, slow) == mavlink.MAV_MISSION_ACCEPTED  # 1.2 <= 1.5
-        assert param_client.set(ep, "GDN_UMAX", 1.0) == pytest.approx(1.0)
+        assert param_client.set(ep, "GDN_UMAX", 1.0, scale(30.0)) == pytest.approx(1.0)
         got, texts = _upload_refused(ep, slow)
         assert got == mavlink.MAV_MISSION_INVALID_PARAM2
         assert any("item 1: speed 1.2 m/s above the vehicle's 1.0 m/s (GDN_UMAX)" in t
                    for t in texts), texts  # fmt: skip
     finally:
-        param_client.set(ep, "GDN_UMAX", 1.5)
+        param_client.set(ep, "GDN_UMAX", 1.5, scale(30.0))
         ep.close()

@@ -3,46 +3,31 @@
 from __future__ import annotations
 
 import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
+from conftest import Processes, auv_ground, scale
 
 from controller_service.config import load_gains
 from controller_service.parameters import IDS
-from ground_tools.run import free_udp_port
-
-BIN = Path(sys.executable).parent
 
 
 def _ground(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(BIN / "auv-ground"), *args], capture_output=True, text=True,
-                          timeout=60, check=False)  # fmt: skip
+    if args[0] == "param":  # the vehicle's answers may wait for a busy machine
+        args = (*args, "--timeout", f"{scale(30.0):g}")
+    return auv_ground(*args)
 
 
 @pytest.fixture(scope="module")
-def vehicle(tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
+def vehicle(module_processes: Processes) -> tuple[str, Path, Path]:
     """A controller following Scenario 2 (armed), so changes land while the law runs."""
-    tmp = tmp_path_factory.mktemp("params")
-    ground, sim_port = free_udp_port(), free_udp_port()
+    tmp = module_processes.workdir
     saved = tmp / "saved.toml"
-    log = (tmp / "ctl.log").open("w")
-    ctl = subprocess.Popen([str(BIN / "auv-controller"), "--vehicle", f"127.0.0.1:{sim_port}",
-                            "--ground", f"127.0.0.1:{ground}", "--mission-store", "none",
-                            "--scenario", "2", "--autostart", "--save-gains", str(saved)],
-                           stdout=log, stderr=subprocess.STDOUT)  # fmt: skip
-    sim = subprocess.Popen([str(BIN / "auv-sim"), "--listen", f"127.0.0.1:{sim_port}",
-                            "--lockstep", "--scenario", "2", "--duration", "100000"],
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
-    deadline = time.monotonic() + 120
-    while "ground link on" not in (tmp / "ctl.log").read_text() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    yield f"127.0.0.1:{ground}", saved, tmp
-    for proc in (sim, ctl):
-        proc.terminate()
-        proc.wait(timeout=20)
-    log.close()
+    ctl = module_processes.controller("--mission-store", "none", "--scenario", "2",
+                                      "--autostart", "--save-gains", str(saved))  # fmt: skip
+    module_processes.simulator("--lockstep", "--scenario", "2", "--duration", "100000",
+                               port=ctl.vehicle_port)  # fmt: skip
+    return ctl.address, saved, tmp
 
 
 def test_get_set_and_the_list(vehicle) -> None:  # type: ignore[no-untyped-def]

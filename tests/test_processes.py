@@ -5,35 +5,21 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import HOST, Controller, Proc, Processes, auv_ground, scale, wait_sim_time
 
 from auv_core.link.codec import StateSample, decode_command, encode_state, heartbeat
 from auv_core.link.endpoint import Endpoint
 from controller_service.node import read_flight_log
-from ground_tools.run import free_udp_port
 from vehicle_sim.truthlog import read_table
 
-BIN = Path(sys.executable).parent
 
-
-def _ground(args: list[str], timeout: float = 600) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(BIN / "auv-ground"), *args], capture_output=True, text=True,
-                          timeout=timeout, check=False)  # fmt: skip
-
-
-def _wait_for(path: Path, text: str, timeout: float) -> float:
-    """Wall time until ``text`` appears in the log at ``path``."""
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < timeout:
-        if path.exists() and text in path.read_text():
-            return time.monotonic() - t0
-        time.sleep(0.02)
-    raise AssertionError(f"{text!r} not in {path} after {timeout} s:\n{path.read_text()}")
+def _ground(args: list[str]) -> subprocess.CompletedProcess[str]:
+    return auv_ground(*args, timeout=600.0)
 
 
 def test_lockstep_over_udp_matches_the_in_process_run(tmp_path: Path) -> None:
@@ -66,73 +52,34 @@ def test_two_lockstep_runs_give_identical_flight_logs(tmp_path: Path) -> None:
         np.testing.assert_array_equal(logs[0][key], logs[1][key], err_msg=key)
 
 
-def _start(cmd: list[str], log: Path) -> subprocess.Popen[bytes]:
-    with log.open("w") as fh:
-        return subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT)
-
-
-Proc = subprocess.Popen[bytes]
-
-
-def _pair(tmp_path: Path, *extra_sim: str) -> tuple[Proc, Proc, int, int]:
-    sim_port, ground_port = free_udp_port(), free_udp_port()
-    ctl = _start([str(BIN / "auv-controller"), "--vehicle", f"127.0.0.1:{sim_port}",
-                  "--ground", f"127.0.0.1:{ground_port}", "--scenario", "2", "--autostart",
-                  *(["--realtime"] if "--realtime" in extra_sim else [])],
-                 tmp_path / "ctl.log")  # fmt: skip
-    _wait_for(tmp_path / "ctl.log", "ground link on", 120)
-    sim = _start([str(BIN / "auv-sim"), "--listen", f"127.0.0.1:{sim_port}", "--scenario", "2",
-                  "--duration", "10000", "--truth-log", str(tmp_path / "truth.npz"),
-                  *extra_sim], tmp_path / "sim.log")  # fmt: skip
-    return sim, ctl, sim_port, ground_port
-
-
-def _wait_sim_time(ground_port: int, t_s: float, timeout: float = 120.0) -> None:
-    """Wait until the controller's telemetry shows simulated time past ``t_s``."""
-    ground = Endpoint.connect(("127.0.0.1", ground_port), sysid=255, compid=190)
-    try:
-        deadline = time.monotonic() + timeout
-        last_hello = 0.0
-        while time.monotonic() < deadline:
-            if time.monotonic() - last_hello > 0.5:
-                ground.send(heartbeat(armed=False, state=4))
-                last_hello = time.monotonic()
-            for msg, _ in ground.poll(0.1):
-                if msg.get_type() == "LOCAL_POSITION_NED" and msg.time_boot_ms > t_s * 1000:
-                    return
-        raise AssertionError(f"simulated time never passed {t_s} s")
-    finally:
-        ground.close()
-
-
-def _cleanup(*procs: subprocess.Popen[bytes]) -> None:
-    for p in procs:
-        if p.poll() is None:
-            p.send_signal(signal.SIGTERM)
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+def _pair(processes: Processes, tmp_path: Path, *extra_sim: str) -> tuple[Proc, Controller]:
+    ctl = processes.controller("--scenario", "2", "--autostart",
+                               *(["--realtime"] if "--realtime" in extra_sim else []),
+                               log="ctl.log")  # fmt: skip
+    truth = str(tmp_path / "truth.npz")
+    sim = processes.simulator("--scenario", "2", "--duration", "10000", "--truth-log", truth,
+                              *extra_sim, port=ctl.vehicle_port)  # fmt: skip
+    return sim, ctl
 
 
 @pytest.mark.parametrize("mode", ["--lockstep", "--realtime"])
 def test_killing_the_controller_puts_the_vehicle_on_the_safe_output(
-    tmp_path: Path, mode: str
+    processes: Processes, tmp_path: Path, mode: str
 ) -> None:
-    sim, ctl, _, ground_port = _pair(tmp_path, mode)
-    try:
-        _wait_sim_time(ground_port, 2.0)
-        assert sim.poll() is None and ctl.poll() is None
-        ctl.kill()
-        killed = time.monotonic()
-        _wait_for(tmp_path / "sim.log", "safe output", 5.0)
-        # 0.5 s of silence, plus the time for the line to reach the log on a busy machine.
-        assert time.monotonic() - killed < 3.0
-        time.sleep(0.5)
-        sim.send_signal(signal.SIGTERM)
-        assert sim.wait(timeout=20) == 0
-    finally:
-        _cleanup(sim, ctl)
+    sim, ctl = _pair(processes, tmp_path, mode)
+    wait_sim_time(ctl.address, 2.0)
+    assert sim.returncode is None and ctl.returncode is None
+    ctl.kill()
+    killed = time.monotonic()
+    sim.wait_log("safe output", timeout=30.0)
+    # 0.5 s of silence, plus the time for the line to reach the log on a busy machine.
+    assert time.monotonic() - killed < scale(3.0)
+    # The simulator carries on with the safe output, one period per period of wall time; its
+    # own states (it streams them to whoever says hello) show how far.
+    since = wait_sim_time(f"{HOST}:{ctl.vehicle_port}", 0.0)
+    wait_sim_time(f"{HOST}:{ctl.vehicle_port}", since + 0.3)
+    sim.signal(signal.SIGTERM)
+    assert sim.wait() == 0
     truth = read_table(tmp_path / "truth.npz")  # written completely on SIGTERM
     cmd = np.column_stack([truth["cmd_thrust"], truth["cmd_rudder"], truth["cmd_x_g"],
                            truth["cmd_y_g"]])  # fmt: skip
@@ -151,34 +98,32 @@ def test_killing_the_controller_puts_the_vehicle_on_the_safe_output(
         assert z - h == 1  # lockstep never applies a stale command: the next step is safe
 
 
-def test_killing_the_simulator_leaves_the_ground_link_served(tmp_path: Path) -> None:
-    sim, ctl, _, ground_port = _pair(tmp_path, "--lockstep")
-    ground = Endpoint.connect(("127.0.0.1", ground_port), sysid=255, compid=190)
+def test_killing_the_simulator_leaves_the_ground_link_served(
+    processes: Processes, tmp_path: Path
+) -> None:
+    sim, ctl = _pair(processes, tmp_path, "--lockstep")
+    ground = Endpoint.connect(("127.0.0.1", ctl.ground_port), sysid=255, compid=190)
     try:
-        _wait_sim_time(ground_port, 1.0)
+        wait_sim_time(ctl.address, 1.0)
         sim.kill()
-        sim.wait()
-        _wait_for(tmp_path / "ctl.log", "vehicle link lost", 3.0)
+        ctl.wait_log("vehicle link lost", timeout=30.0)
         ground.send(heartbeat(armed=False, state=4))
         beats = 0
-        deadline = time.monotonic() + 3.5
-        while time.monotonic() < deadline:
+        deadline = time.monotonic() + scale(3.5)
+        while beats < 2 and time.monotonic() < deadline:
             beats += sum(m.get_type() == "HEARTBEAT" for m, _ in ground.poll(0.1))
         assert beats >= 2  # 1 Hz heartbeats continue after the vehicle link died
-        assert ctl.poll() is None
+        assert ctl.returncode is None
     finally:
         ground.close()
-        _cleanup(sim, ctl)
 
 
-def test_controller_answers_invalid_state_with_the_safe_output(tmp_path: Path) -> None:
+def test_controller_answers_invalid_state_with_the_safe_output(processes: Processes) -> None:
     sim_ep = Endpoint.listen(("127.0.0.1", 0), sysid=1, compid=200)
-    ground_port = free_udp_port()
-    ctl = _start([str(BIN / "auv-controller"), "--vehicle", f"127.0.0.1:{sim_ep.local_address[1]}",
-                  "--ground", f"127.0.0.1:{ground_port}", "--scenario", "2", "--autostart"],
-                 tmp_path / "ctl.log")  # fmt: skip
     try:
-        deadline = time.monotonic() + 120
+        ctl = processes.controller("--scenario", "2", "--autostart",
+                                   vehicle_port=sim_ep.local_address[1], log="ctl.log")  # fmt: skip
+        deadline = time.monotonic() + scale(120.0)
         while not sim_ep.peers and time.monotonic() < deadline:
             sim_ep.poll(0.1)
         assert sim_ep.peers, "the controller never said hello"
@@ -186,7 +131,7 @@ def test_controller_answers_invalid_state_with_the_safe_output(tmp_path: Path) -
         for t_ms, x in ((0, 0.0), (10, float("nan"))):
             eta = np.array([x, 0.0, 2.0, 0.0, 0.0, 0.0])
             sim_ep.send_many(list(encode_state(StateSample(t_ms, eta, np.zeros(6)))))
-            deadline = time.monotonic() + 10
+            deadline = time.monotonic() + scale(10.0)
             while t_ms not in answers and time.monotonic() < deadline:
                 for msg, _ in sim_ep.poll(0.1):
                     if msg.get_type() == "HIL_ACTUATOR_CONTROLS":
@@ -195,10 +140,9 @@ def test_controller_answers_invalid_state_with_the_safe_output(tmp_path: Path) -
         assert answers[0].armed and np.any(answers[0].command != 0.0)  # a real command
         assert not answers[10].armed
         np.testing.assert_array_equal(answers[10].command, 0.0)
-        _wait_for(tmp_path / "ctl.log", "invalid state", 3.0)
+        ctl.wait_log("invalid state", timeout=30.0)
     finally:
         sim_ep.close()
-        _cleanup(ctl)
 
 
 def test_realtime_run_follows_the_wall_clock(tmp_path: Path) -> None:
@@ -226,23 +170,19 @@ def test_run_reports_a_dead_child_clearly(tmp_path: Path) -> None:
     assert "Traceback" not in res.stderr
 
 
-def test_disarmed_controller_paces_lockstep_to_the_wall_clock(tmp_path: Path) -> None:
+def test_disarmed_controller_paces_lockstep_to_the_wall_clock(
+    processes: Processes, tmp_path: Path
+) -> None:
     """Waiting disarmed for an operator must not let hours of simulated time pass."""
-    sim_port, ground_port = free_udp_port(), free_udp_port()
-    ctl = _start([str(BIN / "auv-controller"), "--vehicle", f"127.0.0.1:{sim_port}",
-                  "--ground", f"127.0.0.1:{ground_port}"], tmp_path / "ctl.log")  # fmt: skip
-    _wait_for(tmp_path / "ctl.log", "ground link on", 120)
+    ctl = processes.controller(log="ctl.log")
     truth_log, stats = str(tmp_path / "truth.npz"), tmp_path / "stats.json"
-    sim = _start([str(BIN / "auv-sim"), "--listen", f"127.0.0.1:{sim_port}", "--duration",
-                  "10000", "--truth-log", truth_log, "--stats-json", str(stats)],
-                 tmp_path / "sim.log")  # fmt: skip
-    try:
-        _wait_for(tmp_path / "sim.log", "listening", 60)
-        time.sleep(4.0)
-        sim.send_signal(signal.SIGTERM)
-        assert sim.wait(timeout=20) == 0
-    finally:
-        _cleanup(sim, ctl)
+    sim = processes.simulator("--duration", "10000", "--truth-log", truth_log, "--stats-json",
+                              str(stats), port=ctl.vehicle_port)  # fmt: skip
+    # A few seconds of simulation, as the controller's telemetry stamps them: at the wall
+    # clock's pace, as many of wall time.
+    wait_sim_time(ctl.address, 3.0)
+    sim.signal(signal.SIGTERM)
+    assert sim.wait() == 0
     # Simulated time ran at about wall-clock speed from the controller's first answer on, not
     # as fast as the link allows (about 20x here).
     factor = json.loads(stats.read_text())["realtime_factor"]

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import Controller, Proc, Processes, auv_ground, free_port, scale, wait_sim_time
 from rerun.chunk import RrdReader
 
 from auv_core.params import load_vehicle_params
@@ -30,11 +31,9 @@ from controller_service.telemetry import (
 )
 from ground_tools.closed_loop import run_closed_loop
 from ground_tools.recordings import read_events, read_recording, recover, report, verify
-from ground_tools.run import free_udp_port
 from vehicle_sim import plant
 from vehicle_sim.disturbances import make_disturbance
 
-BIN = Path(sys.executable).parent
 ENTITIES = (
     "world/vehicle", "errors", "velocity/u", "velocity/v", "velocity/w", "velocity/p",
     "velocity/q", "velocity/r", "actuators/thrust", "actuators/rudder", "actuators/x_G",
@@ -104,9 +103,8 @@ def test_in_process_run_is_recorded_entity_by_entity(tmp_path: Path) -> None:
 
 def test_reproduce_overlays_one_subtree_per_method(tmp_path: Path) -> None:
     path = tmp_path / "rep.rrd"
-    res = subprocess.run([str(BIN / "auv-ground"), "reproduce", "--scenario", "2", "--methods",
-                          "aftfontsmc", "method2", "--duration", "20", "--rerun", f"save:{path}"],
-                         capture_output=True, text=True, timeout=300, check=False)  # fmt: skip
+    res = auv_ground("reproduce", "--scenario", "2", "--methods", "aftfontsmc", "method2",
+                     "--duration", "20", "--rerun", f"save:{path}", timeout=300.0)  # fmt: skip
     assert res.returncode == 0, res.stderr
     data = read_recording(path)
     for method in ("aftfontsmc", "method2"):
@@ -119,29 +117,21 @@ def test_reproduce_overlays_one_subtree_per_method(tmp_path: Path) -> None:
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def _start_pair(tmp_path: Path, rrd: Path, flight: Path) -> tuple[subprocess.Popen[bytes], ...]:
-    sim_port, ground = free_udp_port(), free_udp_port()
-    log = (tmp_path / "ctl.log").open("w")
-    cmd = [str(BIN / "auv-controller"), "--vehicle", f"127.0.0.1:{sim_port}",
-           "--ground", f"127.0.0.1:{ground}", "--mission-store", "none", "--scenario", "2",
-           "--autostart", "--rerun", f"save:{rrd}", "--flight-log", str(flight)]  # fmt: skip
-    ctl = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
-    deadline = time.monotonic() + 120
-    while "ground link on" not in (tmp_path / "ctl.log").read_text():
-        assert time.monotonic() < deadline
-        time.sleep(0.05)
-    cmd = [str(BIN / "auv-sim"), "--listen", f"127.0.0.1:{sim_port}", "--scenario", "2",
-           "--duration", "40", "--initial-state", "0,0,2,0,0,0"]  # fmt: skip
-    sim = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def _start_pair(processes: Processes, rrd: Path, flight: Path) -> tuple[Controller, Proc]:
+    ctl = processes.controller("--mission-store", "none", "--scenario", "2", "--autostart",
+                               "--rerun", f"save:{rrd}", "--flight-log", str(flight),
+                               log="ctl.log")  # fmt: skip
+    sim = processes.simulator("--scenario", "2", "--duration", "40", "--initial-state",
+                              "0,0,2,0,0,0", port=ctl.vehicle_port)  # fmt: skip
     return ctl, sim
 
 
-def test_controller_process_records_what_it_logs(tmp_path: Path) -> None:
+def test_controller_process_records_what_it_logs(processes: Processes, tmp_path: Path) -> None:
     rrd, flight = tmp_path / "ctl.rrd", tmp_path / "flight.npz"
-    ctl, sim = _start_pair(tmp_path, rrd, flight)
-    assert sim.wait(timeout=300) == 0
-    ctl.send_signal(signal.SIGTERM)
-    assert ctl.wait(timeout=60) == 0
+    ctl, sim = _start_pair(processes, rrd, flight)
+    assert sim.wait(300.0) == 0
+    ctl.signal(signal.SIGTERM)
+    assert ctl.wait(60.0) == 0
     ok, text = verify(rrd)
     assert ok, text
     data, fl = read_recording(rrd), read_flight_log(flight)
@@ -154,14 +144,14 @@ def test_controller_process_records_what_it_logs(tmp_path: Path) -> None:
     assert any(e.startswith("mission clock started at t = 0.000 s") for e in events)
 
 
-def test_a_killed_run_recovers_to_a_verified_recording(tmp_path: Path) -> None:
+def test_a_killed_run_recovers_to_a_verified_recording(
+    processes: Processes, tmp_path: Path
+) -> None:
     rrd, flight = tmp_path / "killed.rrd", tmp_path / "flight.npz"
-    ctl, sim = _start_pair(tmp_path, rrd, flight)
-    time.sleep(4.0)  # well into the run
-    os.kill(ctl.pid, signal.SIGKILL)
-    ctl.wait(timeout=30)
-    sim.terminate()
-    sim.wait(timeout=30)
+    ctl, sim = _start_pair(processes, rrd, flight)
+    wait_sim_time(ctl.address, 20.0)  # well into the 40 s run
+    ctl.kill()
+    sim.stop(30.0)
     ok, _ = verify(rrd)
     assert not ok  # no footer: the writer never closed it
     fixed = recover(rrd, tmp_path / "fixed.rrd")
@@ -189,13 +179,13 @@ def test_serve_listens_on_loopback_only() -> None:
 def test_an_absent_viewer_never_hangs_shutdown() -> None:
     t0 = time.monotonic()
     with pytest.warns(RuntimeWarning, match="rerun"):
-        tap = make_tap(f"connect:rerun+http://127.0.0.1:{free_udp_port()}/proxy", runs=["m"],
+        tap = make_tap(f"connect:rerun+http://127.0.0.1:{free_port()}/proxy", runs=["m"],
                        log=open(os.devnull, "w"))  # noqa: SIM115  # fmt: skip
         n = 100
         z = np.zeros((n, 6))
         tap.rows("m", np.arange(n) * 0.01, z, z, z, np.zeros((n, 39)))
         tap.close()
-    assert time.monotonic() - t0 < 40.0  # bounded: the SDK gives up after its retries
+    assert time.monotonic() - t0 < scale(40.0)  # bounded: the SDK gives up after its retries
 
 
 def _vulkan() -> bool:
@@ -211,9 +201,8 @@ def test_inspect_renders_a_screenshot_or_says_how(tmp_path: Path) -> None:
     tap.rows("m", np.arange(n) * 0.01, eta, eta, eta, np.zeros((n, 39)))
     tap.close()
     png = tmp_path / "shot.png"
-    res = subprocess.run([str(BIN / "auv-ground"), "inspect", str(rrd), "--screenshot", str(png),
-                          "--size", "800x450"], capture_output=True, text=True, timeout=300,
-                         check=False)  # fmt: skip
+    res = auv_ground("inspect", str(rrd), "--screenshot", str(png), "--size", "800x450",
+                     timeout=300.0)  # fmt: skip
     if _vulkan():
         assert res.returncode == 0, res.stderr
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
