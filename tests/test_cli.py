@@ -4,29 +4,18 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_program
 
 from vehicle_sim.truthlog import COLUMNS, read_table
 
-BIN = Path(sys.executable).parent
 
-
-def _run(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
-    exe = BIN / args[0]
-    assert exe.exists() or shutil.which(args[0]), f"{args[0]} is not installed"
-    return subprocess.run(
-        [str(exe if exe.exists() else args[0]), *args[1:]],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        check=False,
-    )
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return run_program(*args)
 
 
 @pytest.mark.parametrize(
@@ -108,9 +97,7 @@ def test_sim_clips_out_of_range_commands_and_says_so(tmp_path: Path) -> None:
     ],
 )
 def test_sim_bad_input_is_a_clear_error(args: list[str], message: str, tmp_path: Path) -> None:
-    res = subprocess.run(
-        [str(BIN / "auv-sim"), *args], capture_output=True, text=True, cwd=tmp_path, check=False
-    )
+    res = run_program("auv-sim", *args, cwd=tmp_path)
     assert res.returncode != 0
     assert message in res.stderr, res.stderr
     assert "Traceback" not in res.stderr

@@ -16,12 +16,12 @@ import contextlib
 import io
 import json
 import os
-import subprocess
 import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import auv_ground
 
 from ground_tools.cli import build_parser, main
 
@@ -165,12 +165,11 @@ def test_every_help_text_is_what_it_was() -> None:
         assert out == want, f"auv-ground {' '.join(path)} --help changed"
 
 
+@pytest.mark.usefixtures("columns")
 def test_the_installed_script_prints_the_same_help() -> None:
-    script = Path(sys.executable).parent / "auv-ground"
     if CAPTURED_WITH.read_text().strip() != _python():
         pytest.skip("help texts captured with another Python")
-    res = subprocess.run([str(script), "--help"], capture_output=True, text=True, timeout=120,
-                         check=False, env={**os.environ, "COLUMNS": COLUMNS})  # fmt: skip
+    res = auv_ground("--help")  # COLUMNS, set in this process, reaches the child
     assert res.returncode == 0, res.stderr
     assert res.stdout == (DATA / _file_name(())).read_text(encoding="utf-8")
 

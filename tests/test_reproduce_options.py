@@ -8,12 +8,11 @@ second each. A refused option must fail before any run: exit 2, "auv-ground: err
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import auv_ground
 
 from auv_core.params import load_vehicle_params
 from controller_service.config import load_gains
@@ -23,29 +22,16 @@ from ground_tools.sweep.runner import run_point
 from ground_tools.sweep.setup import parse_start, with_model_factors
 from ground_tools.sweep.spec import sweep_from_dict
 
-AUV_GROUND = Path(sys.executable).parent / "auv-ground"
-#: A guard against a hung child process, not a timing assertion.
+#: A guard against a hung child process (scaled), not a timing assertion.
 CHILD_TIMEOUT_S = 300.0
 DURATION = "100"
 BASE = ("reproduce", "--scenario", "2", "--methods", "aftfontsmc", "--duration", DURATION)
 
 
-def _auv_ground(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    assert AUV_GROUND.exists(), f"{AUV_GROUND} is not installed"
-    return subprocess.run(
-        [str(AUV_GROUND), *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=CHILD_TIMEOUT_S,
-        check=False,
-    )
-
-
 def _reproduce(tmp: Path, *args: str, base: tuple[str, ...] = BASE) -> dict[str, Any]:
     """Run reproduce with ``args`` and return its JSON document."""
     out = tmp / f"run{len(list(tmp.glob('run*.json')))}.json"
-    proc = _auv_ground(*base, *args, "--json", str(out), cwd=tmp)
+    proc = auv_ground(*base, *args, "--json", str(out), cwd=tmp, timeout=CHILD_TIMEOUT_S)
     assert proc.returncode == 0, proc.stderr
     doc: dict[str, Any] = json.loads(out.read_text(encoding="utf-8"))
     return doc
@@ -54,7 +40,7 @@ def _reproduce(tmp: Path, *args: str, base: tuple[str, ...] = BASE) -> dict[str,
 def _refused(tmp: Path, *args: str) -> str:
     """Run reproduce with ``args``, expect the usage error, return stderr."""
     out = tmp / "refused.json"
-    proc = _auv_ground(*BASE, *args, "--json", str(out), cwd=tmp)
+    proc = auv_ground(*BASE, *args, "--json", str(out), cwd=tmp, timeout=CHILD_TIMEOUT_S)
     assert proc.returncode == 2, (proc.returncode, proc.stdout, proc.stderr)
     assert "auv-ground: error:" in proc.stderr
     assert "Traceback" not in proc.stderr

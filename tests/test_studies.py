@@ -3,17 +3,14 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import auv_ground
 
 from ground_tools.closed_loop import RunRecord
 from ground_tools.metrics import last_exceedance, reaching_time, run_metrics
-
-BIN = Path(sys.executable).parent
 
 
 def _record(n: int = 1000, dt: float = 0.01) -> RunRecord:
@@ -61,11 +58,9 @@ def test_band_crossings() -> None:
 
 def test_reproduce_cli_writes_the_json_schema_and_the_series(tmp_path: Path) -> None:
     out_json, out_dir = tmp_path / "out.json", tmp_path / "series"
-    res = subprocess.run(
-        [str(BIN / "auv-ground"), "reproduce", "--scenario", "2", "--duration", "20",
-         "--methods", "aftfontsmc", "method3", "--json", str(out_json), "--out", str(out_dir)],
-        capture_output=True, text=True, timeout=600, check=False,
-    )  # fmt: skip
+    res = auv_ground("reproduce", "--scenario", "2", "--duration", "20", "--methods",
+                     "aftfontsmc", "method3", "--json", str(out_json), "--out", str(out_dir),
+                     timeout=600.0)  # fmt: skip
     assert res.returncode == 0, res.stderr
     assert "MAE(total)" in res.stdout and "27.74" in res.stdout  # beside the paper's column
     doc = json.loads(out_json.read_text())
@@ -91,10 +86,7 @@ def test_reproduce_cli_writes_the_json_schema_and_the_series(tmp_path: Path) -> 
 
 
 def test_reproduce_rejects_bad_input() -> None:
-    res = subprocess.run(
-        [str(BIN / "auv-ground"), "reproduce", "--scenario", "2", "--methods", "pid"],
-        capture_output=True, text=True, timeout=120, check=False,
-    )  # fmt: skip
+    res = auv_ground("reproduce", "--scenario", "2", "--methods", "pid")
     assert res.returncode == 2
     assert "unknown method 'pid'" in res.stderr
     assert "Traceback" not in res.stderr

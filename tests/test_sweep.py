@@ -14,14 +14,13 @@ import json
 import math
 import os
 import re
-import subprocess
-import sys
 import tomllib
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from conftest import auv_ground
 
 import controller_service.config as gains_config
 from auv_core.kinematics import eta_dot
@@ -41,8 +40,7 @@ from ground_tools.sweep.spec import (
 )
 
 DATA = Path(__file__).parent / "data" / "sweep"
-AUV_GROUND = Path(sys.executable).parent / "auv-ground"
-#: A guard against a hung child process, not a timing assertion.
+#: A guard against a hung child process (scaled), not a timing assertion.
 CHILD_TIMEOUT_S = 600.0
 
 DOF_TOTAL = {"x", "y", "z", "phi", "theta", "psi", "total"}
@@ -76,12 +74,6 @@ def _run(
         points, out_dir=out_dir, workers=2, progress=ran.append, stream=stream, **kwargs
     )
     return records, info, ran
-
-
-def _auv_ground(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    assert AUV_GROUND.exists(), f"{AUV_GROUND} is not installed"
-    return subprocess.run([str(AUV_GROUND), *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=CHILD_TIMEOUT_S, check=False)  # fmt: skip
 
 
 # --- 1. expansion -------------------------------------------------------------------------
@@ -418,7 +410,15 @@ def test_cli_rejects_a_bad_spec(
 ) -> None:
     spec = tmp_path / "bad.toml"
     spec.write_text(text, encoding="utf-8")
-    proc = _auv_ground("sweep", str(spec), "--out", str(tmp_path / "out"), *extra, cwd=tmp_path)
+    proc = auv_ground(
+        "sweep",
+        str(spec),
+        "--out",
+        str(tmp_path / "out"),
+        *extra,
+        cwd=tmp_path,
+        timeout=CHILD_TIMEOUT_S,
+    )
     assert proc.returncode == 2, proc.stderr
     assert "auv-ground: error:" in proc.stderr
     for word in named:
@@ -580,7 +580,7 @@ def test_cli_sweep_end_to_end_and_resume(tmp_path: Path) -> None:
     out, doc_path, csv_path = tmp_path / "out", tmp_path / "sweep.json", tmp_path / "points.csv"
     args = ["sweep", str(DATA / "tiny.toml"), "--out", str(out), "--json", str(doc_path),
             "--csv", str(csv_path), "--workers", "2"]  # fmt: skip
-    first = _auv_ground(*args, cwd=tmp_path)
+    first = auv_ground(*args, cwd=tmp_path, timeout=CHILD_TIMEOUT_S)
     assert first.returncode == 0, first.stderr
     doc = json.loads(doc_path.read_text(encoding="utf-8"))
     assert {"spec", "backend", "workers", "wall_s", "points", "summary"} <= set(doc)
@@ -640,7 +640,7 @@ def test_cli_sweep_end_to_end_and_resume(tmp_path: Path) -> None:
     assert [r["method"] for r in rows] == [p["method"] for p in points]
     assert json.loads((out / "sweep.json").read_text(encoding="utf-8")) == doc
 
-    second = _auv_ground(*args, cwd=tmp_path)
+    second = auv_ground(*args, cwd=tmp_path, timeout=CHILD_TIMEOUT_S)
     assert second.returncode == 0, second.stderr
     assert "resuming: 4 of 4 points" in second.stderr
     assert "0 points run, 4 resumed" in second.stdout

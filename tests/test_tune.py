@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import auv_ground
 
 from auv_core.params import load_vehicle_params
 from controller_service.config import METHODS, load_gains
@@ -22,8 +21,7 @@ from controller_service.parameters import IDS, ParamTable
 from ground_tools import tune
 from ground_tools.sweep.spec import SpecError, load_sweep
 
-AUV_GROUND = Path(sys.executable).parent / "auv-ground"
-#: A guard against a hung child process, not a timing assertion.
+#: A guard against a hung child process (scaled), not a timing assertion.
 CHILD_TIMEOUT_S = 300.0
 
 TRAIN_SPEC = """\
@@ -64,18 +62,6 @@ window_s = 40.0
 [test.axes]
 seed = [2]
 """
-
-
-def _auv_ground(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    assert AUV_GROUND.exists(), f"{AUV_GROUND} is not installed"
-    return subprocess.run(
-        [str(AUV_GROUND), *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=CHILD_TIMEOUT_S,
-        check=False,
-    )
 
 
 def _shipped() -> ParamTable:
@@ -299,7 +285,7 @@ def test_a_tiny_tune_end_to_end(tmp_path: Path, method: str) -> None:
         "--write",
         "out/g.toml",
     )
-    proc = _auv_ground(*args, cwd=tmp_path)
+    proc = auv_ground(*args, cwd=tmp_path, timeout=CHILD_TIMEOUT_S)
     assert proc.returncode == 0, proc.stderr
     assert f"tune {method}: 3 trials on 2 training points, judged on 1 held-out" in proc.stdout
     knobs = tune.space(method)
@@ -354,7 +340,7 @@ def test_a_tiny_tune_end_to_end(tmp_path: Path, method: str) -> None:
     assert len(files) == 3 * 2 + (1 if best_trial["trial"] == 0 else 2)
 
     # The same command again: seeded, so the same candidates, all already run.
-    again = _auv_ground(*args, cwd=tmp_path)
+    again = auv_ground(*args, cwd=tmp_path, timeout=CHILD_TIMEOUT_S)
     assert again.returncode == 0, again.stderr
     doc2 = json.loads((tmp_path / "out" / method / "tune.json").read_text(encoding="utf-8"))
     assert doc2["best_params"] == best
@@ -367,7 +353,7 @@ def test_a_test_spec_sharing_training_points_is_refused(tmp_path: Path) -> None:
     (tmp_path / "test.toml").write_text(
         TEST_SPEC.replace("seed = [2]", "seed = [1, 2]"), encoding="utf-8"
     )
-    proc = _auv_ground(
+    proc = auv_ground(
         "tune",
         "method3",
         "--budget",
@@ -381,6 +367,7 @@ def test_a_test_spec_sharing_training_points_is_refused(tmp_path: Path) -> None:
         "--write",
         "g.toml",
         cwd=tmp_path,
+        timeout=CHILD_TIMEOUT_S,
     )
     assert proc.returncode == 2, proc.stderr
     assert "auv-ground: error:" in proc.stderr
@@ -425,7 +412,7 @@ def test_a_shared_seed_and_start_is_refused_whatever_the_duration(tmp_path: Path
 def test_a_budget_below_one_is_refused(tmp_path: Path) -> None:
     (tmp_path / "train.toml").write_text(TRAIN_SPEC, encoding="utf-8")
     (tmp_path / "test.toml").write_text(TEST_SPEC, encoding="utf-8")
-    proc = _auv_ground(
+    proc = auv_ground(
         "tune",
         "method3",
         "--budget",
@@ -437,6 +424,7 @@ def test_a_budget_below_one_is_refused(tmp_path: Path) -> None:
         "--out",
         "out",
         cwd=tmp_path,
+        timeout=CHILD_TIMEOUT_S,
     )
     assert proc.returncode == 2
     assert "auv-ground: error: --budget must be at least 1" in proc.stderr
