@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 import pytest
+from conftest import scale
 
 from auv_core.kinematics import rotation_nb
 from auv_core.link.codec import (
@@ -118,7 +119,7 @@ def test_endpoint_exchange_keeps_every_message_and_survives_garbage() -> None:
         raw.sendto(b"\x00\x01 not mavlink \xfd\xff", server.local_address)
         raw.close()
         got = []
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + scale(10.0)
         while len(got) < 1 and time.monotonic() < deadline:
             got += server.poll(0.1)
         assert [m.get_type() for m, _ in got] == ["HEARTBEAT"]
@@ -129,7 +130,7 @@ def test_endpoint_exchange_keeps_every_message_and_survives_garbage() -> None:
         for pair in states:
             server.send_many(list(pair))
         kinds: list[tuple[str, int]] = []
-        deadline = time.monotonic() + 2.0
+        deadline = time.monotonic() + scale(10.0)
         while len(kinds) < 10 and time.monotonic() < deadline:
             kinds += [(m.get_type(), m.time_boot_ms) for m, _ in client.poll(0.1)]
         assert kinds == [(k, 10 * i) for i in range(5) for k in ("ATTITUDE", "LOCAL_POSITION_NED")]

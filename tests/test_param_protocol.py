@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from conftest import scale
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link import param_client
@@ -213,7 +214,7 @@ class _Vehicle:
 
     def close(self) -> None:
         self._stop.set()
-        self._thread.join(timeout=5)
+        self._thread.join(timeout=scale(5.0))
         self.ep.close()
 
 
