@@ -28,7 +28,7 @@ import pytest
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 
 # isort: split
-from conftest import Processes, auv_ground, free_address, scale
+from conftest import Processes, auv_ground, scale
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link.codec import TextAssembler, heartbeat, statustext_chunks
@@ -38,6 +38,7 @@ from auv_core.link.mission import MissionItem
 from auv_core.link.mission_client import clear, download, upload
 from auv_core.link.mission_files import read_mission
 from controller_service.mission import Home
+from ground_tools.run import free_udp_port
 from ground_tools.session import Session
 
 HOME = Home(10.5, -20.25, 3.0)
@@ -846,7 +847,7 @@ def test_status_once_prints_the_vehicle_and_fails_on_silence(stack: Stack) -> No
         assert min(math.dist(shown, (m.x, m.y, m.z)) for m in same) < 0.2, (shown, f["time"])
         assert f["mission"] == "item 0/4 not started", res.stdout
         assert {"time", "speed", "global", "heading"} <= f.keys()
-    silent = free_address()  # nothing listens there
+    silent = f"127.0.0.1:{free_udp_port()}"  # nothing listens there
     t0 = time.monotonic()
     res = _ground(None, "status", "--once", "--connect", silent, "--timeout", "1")
     assert res.returncode == 1 and res.stdout == ""
@@ -891,6 +892,6 @@ def test_ping_answers_for_a_live_process_and_fails_on_silence(stack: Stack) -> N
     with Link(stack.address) as link:
         alive = _ground(link, "ping", "--connect", stack.address)
         assert alive.returncode == 0 and "alive (MAV_TYPE 12" in alive.stdout, alive.stderr
-    silent = free_address()
+    silent = f"127.0.0.1:{free_udp_port()}"
     res = auv_ground("ping", "--connect", silent, "--timeout", "1")
     assert res.returncode == 1 and f"no HEARTBEAT from {silent}" in res.stderr
