@@ -9,10 +9,10 @@ back with :func:`read_flight_log`.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from auv_core.files import csv_text, npz_bytes, write_atomic
 from auv_core.kinematics import FloatArray
 from auv_core.layout import Layout
 from controller_service.controller import OUTPUT
@@ -26,17 +26,13 @@ ROW_WIDTH = FLIGHT_LOG.size
 
 def write_flight_log(path: Path, rows: FloatArray) -> None:
     """Named arrays (NPZ) or one CSV with a header, written atomically."""
-    tmp = path.with_name(path.name + ".partial")
     if path.suffix.lower() == ".csv":
         header = []
         for name, width in FLIGHT_LOG.items():
             header += [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
-        np.savetxt(tmp, rows, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+        write_atomic(path, csv_text(rows, header))
     else:
-        arrays: dict[str, Any] = columns(rows)
-        with tmp.open("wb") as fh:
-            np.savez(fh, **arrays)
-    tmp.replace(path)
+        write_atomic(path, npz_bytes(columns(rows)))
 
 
 def columns(rows: FloatArray) -> dict[str, FloatArray]:

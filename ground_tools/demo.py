@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from auv_core.files import write_atomic
 from auv_core.link.commands import ARM_DISARM, MISSION_START
 from auv_core.link.mission_client import upload
 from auv_core.mission.files import read_mission
@@ -146,7 +147,7 @@ def run_demo(spec: DemoSpec) -> dict[str, Any]:
         "recordings": [str(r) for r in recordings],
         "runs": [{"method": spec.method, "subcase": 1, **run_metrics(rec)}],
     }
-    files["metrics.json"].write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    write_atomic(files["metrics.json"], json.dumps(doc, indent=2) + "\n")
     return doc
 
 
