@@ -28,7 +28,7 @@ import math
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from auv_core.params import VehicleParams
+from auv_core.vehicle import VehicleParams
 
 
 def skew(a: FloatArray) -> FloatArray:

@@ -25,7 +25,7 @@ import numpy as np
 from auv_core.hydrodynamics import added_mass_matrix, body_lift_rate_terms
 from auv_core.kinematics import FloatArray, rotation_nb_into
 from auv_core.layout import Layout
-from auv_core.params import VehicleParams
+from auv_core.vehicle import VehicleParams
 
 #: The packed parameter array: (name, width) in storage order; ``P_*`` are the slots kernels read.
 PARAMS = Layout(

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from auv_core.params import VehicleParams
-from controller_service.config import Guidance
+from auv_core.vehicle import VehicleParams
+from controller_service.gains import Guidance
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ DEFAULT_STORE = Path.home() / ".local" / "state" / "auv-stack" / "mission.waypoi
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from controller_service.config import METHODS
+    from controller_service.gains import METHODS
 
     p = argparse.ArgumentParser(
         prog="auv-controller", description=DESCRIPTION,
@@ -101,8 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     from auv_core.link.endpoint import parse_address
     from auv_core.mission.planner import DEFAULT_HOME
     from auv_core.trajectories import scenario_reference
-    from controller_service.config import load_gains
     from controller_service.controller import make_controller
+    from controller_service.gains import load_gains
     from controller_service.node import ControllerNode, NodeConfig
     from controller_service.nominal import load_nominal_model
 

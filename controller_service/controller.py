@@ -85,10 +85,10 @@ from auv_core import kernels
 from auv_core.fractional import FastFractional, soe_step
 from auv_core.kinematics import FloatArray, rotation_nb_into
 from auv_core.layout import Layout
-from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample, tangent_angles
+from auv_core.vehicle import VehicleParams
 from controller_service.authority import authority, servo_constants
-from controller_service.config import METHODS, Gains
+from controller_service.gains import METHODS, Gains
 from controller_service.parameters import needs_rebuild
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")

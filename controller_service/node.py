@@ -16,7 +16,7 @@ runs at real-time speed until it is armed in a mode with a reference (hold or mi
 as fast as the exchange allows.
 
 Ground link (DESIGN.md §4): it listens and serves every ground peer it hears. HEARTBEAT at 1 Hz
-with the real mode and state; the mission protocol (auv_core/link/mission.py), whose typed
+with the real mode and state; the mission protocol (auv_core/link/mission_server.py), whose typed
 changes (a new or cleared mission, a new current item) go to the autopilot, the one owner of
 the current item, which answers MISSION_SET_CURRENT with its MISSION_CURRENT; commands with
 COMMAND_ACK (controller_service/autopilot.py holds the modes); telemetry streams at wall-clock
@@ -61,7 +61,7 @@ from auv_core.link.commands import (
     parse_command,
 )
 from auv_core.link.endpoint import Address, Endpoint, Watchdog
-from auv_core.link.mission import (
+from auv_core.link.mission_server import (
     CurrentSet,
     MissionChange,
     MissionReplaced,

@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from auv_core.config import ANY, POS, ConfigError, build_section, num
-from auv_core.params import VehicleParams, load_vehicle_params
+from auv_core.vehicle import VehicleParams, load_vehicle_params
 
 
 @dataclass(frozen=True)

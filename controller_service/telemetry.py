@@ -91,7 +91,7 @@ class BlockClock:
 
 
 def actuator_limits(p: Any) -> dict[str, float]:
-    """The actuators' limits from vehicle parameters (auv_core.params.VehicleParams)."""
+    """The actuators' limits from vehicle parameters (auv_core.vehicle.VehicleParams)."""
     return {
         "thrust": float(p.propeller.thrust_forward_max_N),
         "rudder": float(p.rudder.angle_max_rad),

@@ -17,8 +17,8 @@ import numpy as np
 
 from auv_core import kernels
 from auv_core.files import write_atomic
-from auv_core.params import VehicleParams, load_vehicle_params
-from vehicle_sim import plant, reference
+from auv_core.vehicle import VehicleParams, load_vehicle_params
+from vehicle_sim import matrix_plant, plant
 from vehicle_sim.actuators import targets_from_command
 from vehicle_sim.disturbances import make_disturbance
 
@@ -62,7 +62,7 @@ def bench_plant(p: VehicleParams, *, repeats: int = 20000, duration_s: float = 1
 
     kernel_us = _median_us(kernel_call, repeats)
     ref_us = _median_us(
-        lambda: reference.rk4(np.asarray(state.x), targets, 12.34, dt, 1, p, dist), 300
+        lambda: matrix_plant.rk4(np.asarray(state.x), targets, 12.34, dt, 1, p, dist), 300
     )
 
     start = plant.initial_state(eta=(0, 0, 2, 0, 0, 0))
@@ -181,8 +181,8 @@ def bench_fractional(*, steps: int = 100_000) -> dict[str, float]:
 def bench_closed_loop(*, duration_s: float = 1000.0, rss_duration_s: float = 10_000.0) -> dict:
     """Controller step percentiles, the in-process real-time factor and the RSS growth."""
     from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
-    from controller_service.config import load_gains
     from controller_service.controller import Controller
+    from controller_service.gains import load_gains
     from controller_service.nominal import load_nominal_model
     from ground_tools.studies import StudySpec, run_one
 
@@ -232,7 +232,7 @@ def bench_telemetry(*, duration_s: float = 300.0, repeats: int = 3) -> dict[str,
     import tempfile
     from collections import defaultdict
 
-    from controller_service.config import load_gains
+    from controller_service.gains import load_gains
     from controller_service.nominal import load_nominal_model
     from controller_service.telemetry import actuator_limits, make_tap
     from ground_tools.studies import StudySpec, run_one
@@ -278,8 +278,8 @@ def bench_transport(
     import sys
     import tempfile
 
-    from auv_core.link.echo import drive
     from auv_core.link.endpoint import Endpoint
+    from ground_tools.echo import drive
     from ground_tools.run import RunSpec, run_processes, same_core
 
     # The echo runs pinned to one core exactly as `auv-ground run` pins the lockstep pair.
@@ -289,7 +289,7 @@ def bench_transport(
     if cpus is not None:
         os.sched_setaffinity(0, {min(cpus)})
     echo = subprocess.Popen(
-        [sys.executable, "-m", "auv_core.link.echo", "--connect",
+        [sys.executable, "-m", "ground_tools.echo", "--connect",
          f"127.0.0.1:{ep.local_address[1]}", "--cycles", str(cycles)],
         preexec_fn=pin,
     )  # fmt: skip

@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from auv_core.params import ParameterError
+from auv_core.vehicle import ParameterError
 
 DESCRIPTION = """\
 Ground tools for the AUV2000 controller stack.

@@ -15,8 +15,8 @@ import numpy as np
 
 from auv_core.kernels import ETA, N_STATE, NU
 from auv_core.kinematics import FloatArray, ssa
-from auv_core.params import VehicleParams
 from auv_core.trajectories import Reference, ReferenceSample, sample_series
+from auv_core.vehicle import VehicleParams
 from controller_service.controller import N_OUT, OUTPUT
 from controller_service.telemetry import BlockClock, Tap
 from vehicle_sim import plant

@@ -28,9 +28,9 @@ from auv_core.link.commands import ARM_DISARM, MISSION_START
 from auv_core.link.mission_client import upload
 from auv_core.mission.files import read_mission
 from auv_core.mission.planner import DEFAULT_HOME, mission_limits, plan_mission
-from auv_core.params import load_vehicle_params
 from auv_core.trajectories import scenario_initial_eta
-from controller_service.config import load_gains
+from auv_core.vehicle import load_vehicle_params
+from controller_service.gains import load_gains
 from ground_tools.metrics import run_metrics
 from ground_tools.recordings import write_truth
 from ground_tools.run import (

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from controller_service.config import Gains
+from controller_service.gains import Gains
 
 _START = (0.01, 0.1, 1.0, 10.0, 100.0)
 _TARGET = (1e-3, 1e-6, 1e-9, 0.0)

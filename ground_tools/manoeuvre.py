@@ -15,7 +15,7 @@ import numpy as np
 
 from auv_core.hydrodynamics import centre_of_gravity
 from auv_core.kinematics import FloatArray
-from auv_core.params import VehicleParams
+from auv_core.vehicle import VehicleParams
 from vehicle_sim import plant
 from vehicle_sim.disturbances import Disturbance
 

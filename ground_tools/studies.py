@@ -18,10 +18,10 @@ from typing import Any, TextIO
 import numpy as np
 
 from auv_core.files import npz_bytes, write_atomic
-from auv_core.params import VehicleParams
 from auv_core.trajectories import scenario_initial_eta, scenario_reference
-from controller_service.config import METHODS, PAPER_METHODS, Gains
+from auv_core.vehicle import VehicleParams
 from controller_service.controller import make_controller
+from controller_service.gains import METHODS, PAPER_METHODS, Gains
 from controller_service.telemetry import Tap, actuator_limits, make_tap
 from ground_tools.closed_loop import RunRecord, run_closed_loop
 from ground_tools.metrics import DOF, SLIDING, run_metrics

@@ -145,7 +145,7 @@ def _strokes_per_100s(record: dict[str, Any]) -> float:
 
 def candidate_params(knobs: tuple[Knob, ...], values: dict[str, float]) -> dict[str, float]:
     """Parameter ids and values of one candidate (factors applied to the shipped values)."""
-    from controller_service.config import load_gains
+    from controller_service.gains import load_gains
     from controller_service.parameters import ParamTable
 
     shipped = ParamTable.from_gains(load_gains())
@@ -199,7 +199,7 @@ def tune(
     import optuna
 
     from auv_core.files import write_atomic
-    from controller_service.config import load_gains
+    from controller_service.gains import load_gains
     from controller_service.parameters import overlay_toml
     from ground_tools.sweep.runner import run_points
     from ground_tools.sweep.setup import with_params
@@ -277,7 +277,7 @@ def tune(
 
 def _defaults(knobs: tuple[Knob, ...]) -> dict[str, float]:
     """The knob values that give the shipped gains: factor 1, or the shipped value itself."""
-    from controller_service.config import load_gains
+    from controller_service.gains import load_gains
     from controller_service.parameters import ParamTable
 
     table = ParamTable.from_gains(load_gains())

@@ -131,9 +131,9 @@ def test_scanner_sees_imports(tmp_path: Path) -> None:
 
 
 def test_scanner_follows_imports_through_the_project() -> None:
-    """The transitive scan: auv_core.link.mission reaches pymavlink (directly, and through
+    """The transitive scan: auv_core.link.mission_server reaches pymavlink (directly, and through
     auv_core.link.codec); relative imports are resolved; a package's __init__ is reached."""
-    chains = reached_imports(ROOT / "auv_core" / "link" / "mission.py")
+    chains = reached_imports(ROOT / "auv_core" / "link" / "mission_server.py")
     assert "pymavlink.dialects.v20" in chains and "auv_core.link" in chains
     assert "auv_core.mission.items" in chains  # through codec, or directly
     probe = ROOT / "auv_core" / "mission" / "items.py"

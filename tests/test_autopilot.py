@@ -11,8 +11,8 @@ import pytest
 from auv_core.mission.errors import MissionError, MissionRefused
 from auv_core.mission.items import MissionItem
 from auv_core.mission.planner import DEFAULT_SPEED, Home, mission_limits, plan_mission
-from auv_core.params import load_vehicle_params
 from auv_core.trajectories import SCENARIO2_REFERENCE, Reference, scenario_initial_eta
+from auv_core.vehicle import load_vehicle_params
 from controller_service.autopilot import (
     ACCEPTED,
     ACTIVE,
@@ -25,8 +25,8 @@ from controller_service.autopilot import (
     Mode,
     Orbit,
 )
-from controller_service.config import load_gains
 from controller_service.controller import make_controller
+from controller_service.gains import load_gains
 from controller_service.nominal import load_nominal_model
 from ground_tools.closed_loop import RunRecord, run_closed_loop
 from ground_tools.metrics import run_metrics

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 
 from auv_core.layout import Layout
-from auv_core.params import load_vehicle_params
 from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
-from controller_service.config import Gains, load_gains
+from auv_core.vehicle import load_vehicle_params
 from controller_service.controller import OUTPUT, Controller
+from controller_service.gains import Gains, load_gains
 from controller_service.nominal import load_nominal_model
 from controller_service.parameters import ParamError, ParamTable
 from ground_tools.closed_loop import run_closed_loop

@@ -10,11 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auv_core.params import load_vehicle_params
 from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
+from auv_core.vehicle import load_vehicle_params
 from controller_service import controller as compiled
-from controller_service.config import Gains, GainsError, load_gains
 from controller_service.controller import Controller, make_controller
+from controller_service.gains import Gains, GainsError, load_gains
 from controller_service.nominal import load_nominal_model
 from ground_tools.closed_loop import run_closed_loop
 from ground_tools.metrics import run_metrics

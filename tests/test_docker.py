@@ -126,7 +126,7 @@ def test_ports_volumes_and_addresses_match_the_processes() -> None:
                 path = _flag(cmd, flag)
                 assert path.startswith(("/data/", "/config/")), (name, flag, path)
     gains = _flag(ctl, "--gains")
-    from controller_service.config import load_gains
+    from controller_service.gains import load_gains
 
     assert load_gains(DOCKER / "config" / Path(gains).name) is not None  # the mounted file
     for svc in services.values():

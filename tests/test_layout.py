@@ -8,7 +8,7 @@ import pytest
 from auv_core import kernels
 from auv_core.kernels import STATE
 from auv_core.layout import Layout
-from auv_core.params import load_vehicle_params
+from auv_core.vehicle import load_vehicle_params
 from vehicle_sim.truthlog import COLUMNS, field
 from vehicle_sim.truthlog import TRUTH as TRUTH_LOG
 

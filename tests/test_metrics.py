@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from auv_core.kinematics import FloatArray
-from auv_core.params import load_vehicle_params
 from auv_core.trajectories import scenario_initial_eta, scenario_reference
-from controller_service.config import Gains, load_gains
+from auv_core.vehicle import load_vehicle_params
 from controller_service.controller import make_controller
+from controller_service.gains import Gains, load_gains
 from controller_service.nominal import load_nominal_model
 from controller_service.parameters import ParamTable
 from ground_tools.closed_loop import RunRecord, run_closed_loop

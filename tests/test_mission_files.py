@@ -15,9 +15,9 @@ from auv_core.mission.errors import MissionFileError
 from auv_core.mission.files import describe_mission, read_mission, write_mission
 from auv_core.mission.items import MissionItem, validate
 from auv_core.mission.planner import DEFAULT_HOME, mission_limits, plan_mission
-from auv_core.params import load_vehicle_params
 from auv_core.trajectories import SCENARIO1_REFERENCE, SCENARIO2_REFERENCE, Helix
-from controller_service.config import load_gains
+from auv_core.vehicle import load_vehicle_params
+from controller_service.gains import load_gains
 
 ROOT = Path(__file__).resolve().parents[1]
 MISSIONS = ROOT / "missions"

@@ -11,7 +11,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link.codec import decode_mission_item
-from auv_core.link.mission import (
+from auv_core.link.mission_server import (
     CurrentSet,
     MissionChange,
     MissionCleared,

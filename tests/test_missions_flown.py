@@ -38,8 +38,8 @@ from auv_core.link.mission_client import upload
 from auv_core.mission.files import read_mission
 from auv_core.mission.items import MissionItem
 from auv_core.mission.planner import DEFAULT_HOME, MissionPlan, mission_limits, plan_mission
-from auv_core.params import load_vehicle_params
-from controller_service.config import load_gains
+from auv_core.vehicle import load_vehicle_params
+from controller_service.gains import load_gains
 from vehicle_sim.truthlog import read_table
 
 MISSIONS_DIR = Path(__file__).parent / "data" / "missions"

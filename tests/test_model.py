@@ -9,8 +9,8 @@ import pytest
 
 from auv_core import hydrodynamics as hd
 from auv_core import kernels
-from auv_core.params import load_vehicle_params
-from vehicle_sim import plant, reference
+from auv_core.vehicle import load_vehicle_params
+from vehicle_sim import matrix_plant, plant
 from vehicle_sim.actuators import check_command, targets_from_command
 from vehicle_sim.disturbances import make_disturbance, uniform
 
@@ -202,7 +202,7 @@ def test_plant_step_matches_numpy_reference(n_sub: int) -> None:
         assert new.clipped_commands == int(check.clipped)
         assert new.rejected_commands == 0
         np.testing.assert_array_equal(new.command, check.command)
-        ref = reference.rk4(x, targets_from_command(check.command, P), t, dt, n_sub, P, dist)
+        ref = matrix_plant.rk4(x, targets_from_command(check.command, P), t, dt, n_sub, P, dist)
         scale = np.maximum(np.abs(ref), 1.0)
         assert np.all(np.abs(new.x - ref) <= 1e-10 * scale), np.max(np.abs(new.x - ref) / scale)
         # The step moved the state (the comparison is not between two unchanged vectors).

@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from auv_core.trajectories import ReferenceSample
-from controller_service.config import METHODS, PAPER_METHODS, Gains, load_gains
 from controller_service.controller import OUTPUT, Controller
+from controller_service.gains import METHODS, PAPER_METHODS, Gains, load_gains
 from controller_service.nominal import load_nominal_model
 from controller_service.parameters import INT32, PARAMS, ParamError, ParamTable
 from oracle.controller import OracleController

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 
 from auv_core.kernels import ACTUATORS
-from auv_core.params import VehicleParams, load_vehicle_params
 from auv_core.trajectories import scenario_reference
+from auv_core.vehicle import VehicleParams, load_vehicle_params
 from controller_service.authority import authority
-from controller_service.config import Gains, load_gains
 from controller_service.controller import OUTER, Controller, rate_bound, stopping_rate
+from controller_service.gains import Gains, load_gains
 from controller_service.nominal import load_nominal_model
 from controller_service.parameters import ParamTable
 from oracle import guidance

@@ -25,7 +25,7 @@ from auv_core.link.param_protocol import (
     encode_value,
     wire_equal,
 )
-from controller_service.config import load_gains
+from controller_service.gains import load_gains
 from controller_service.parameters import IDS, ParamError, ParamTable
 
 GAINS = load_gains()

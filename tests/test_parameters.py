@@ -14,8 +14,8 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.trajectories import scenario_reference
-from controller_service.config import METHODS, Gains, load_gains
 from controller_service.controller import Controller
+from controller_service.gains import METHODS, Gains, load_gains
 from controller_service.nominal import load_nominal_model
 from controller_service.parameters import (
     ID_PATTERN,

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auv_core.params import (
+from auv_core.vehicle import (
     ParameterError,
     VehicleParams,
     default_params_path,

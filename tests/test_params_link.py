@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 from conftest import Processes, auv_ground, scale
 
-from controller_service.config import load_gains
+from controller_service.gains import load_gains
 from controller_service.parameters import IDS
 
 

@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from auv_core import hydrodynamics as hd
 from auv_core.kernels import ACTUATORS, ETA, NU
 from auv_core.kinematics import rotation_nb
-from auv_core.params import VehicleParams, load_vehicle_params
+from auv_core.vehicle import VehicleParams, load_vehicle_params
 from vehicle_sim import plant
 from vehicle_sim.actuators import targets_from_command
 from vehicle_sim.disturbances import make_disturbance

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from auv_core.params import load_vehicle_params
 from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
-from controller_service.config import load_gains
+from auv_core.vehicle import load_vehicle_params
 from controller_service.controller import OUTPUT, REMUS_INTEGRALS, Controller
+from controller_service.gains import load_gains
 from controller_service.nominal import load_nominal_model
 from ground_tools.closed_loop import RunRecord, run_closed_loop
 from oracle.controller import OracleController, make_remus

@@ -14,8 +14,8 @@ from typing import Any
 import pytest
 from conftest import auv_ground
 
-from auv_core.params import load_vehicle_params
-from controller_service.config import load_gains
+from auv_core.vehicle import load_vehicle_params
+from controller_service.gains import load_gains
 from controller_service.nominal import load_nominal_model
 from ground_tools.studies import reproduce
 from ground_tools.sweep.runner import run_point

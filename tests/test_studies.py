@@ -114,8 +114,8 @@ def test_fixed_time_travel_times_against_closed_forms() -> None:
 
 def test_the_report_takes_a_method_the_paper_does_not_have() -> None:
     """remus has no Table 3 column, no reduction bracket and no sliding variable."""
-    from auv_core.params import load_vehicle_params
-    from controller_service.config import PAPER_METHODS, load_gains
+    from auv_core.vehicle import load_vehicle_params
+    from controller_service.gains import PAPER_METHODS, load_gains
     from controller_service.nominal import load_nominal_model
     from ground_tools.studies import PAPER_TABLE3, StudySpec, format_report, run_study
 

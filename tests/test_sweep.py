@@ -22,10 +22,10 @@ import numpy as np
 import pytest
 from conftest import auv_ground
 
-import controller_service.config as gains_config
+import controller_service.gains as gains_config
 from auv_core.kinematics import eta_dot
-from auv_core.params import ParameterError, load_vehicle_params
-from controller_service.config import load_gains
+from auv_core.vehicle import ParameterError, load_vehicle_params
+from controller_service.gains import load_gains
 from controller_service.nominal import load_nominal_model, load_perturbation, perturbed
 from ground_tools.studies import StudySpec, run_study
 from ground_tools.sweep import runner

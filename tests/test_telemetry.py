@@ -15,11 +15,11 @@ import pytest
 from conftest import Controller, Proc, Processes, auv_ground, free_port, scale, wait_sim_time
 from rerun.chunk import RrdReader
 
-from auv_core.params import load_vehicle_params
 from auv_core.trajectories import SCENARIO2_REFERENCE, scenario_initial_eta
-from controller_service.config import load_gains
+from auv_core.vehicle import load_vehicle_params
 from controller_service.controller import make_controller
 from controller_service.flight_log import read_flight_log
+from controller_service.gains import load_gains
 from controller_service.nominal import load_nominal_model
 from controller_service.telemetry import (
     NullTap,

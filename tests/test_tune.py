@@ -15,8 +15,8 @@ from typing import Any
 import pytest
 from conftest import auv_ground
 
-from auv_core.params import load_vehicle_params
-from controller_service.config import METHODS, load_gains
+from auv_core.vehicle import load_vehicle_params
+from controller_service.gains import METHODS, load_gains
 from controller_service.parameters import IDS, ParamTable
 from ground_tools import tune
 from ground_tools.sweep.spec import SpecError, load_sweep

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from auv_core.params import VehicleParams
+from auv_core.vehicle import VehicleParams
 
 N_COMMANDS = 4
 THRUST, RUDDER, X_G, Y_G = range(N_COMMANDS)

@@ -12,8 +12,8 @@ import numpy as np
 
 from auv_core.kinematics import SingularAttitudeError
 from auv_core.link.endpoint import parse_address
-from auv_core.params import ParameterError, VehicleParams, load_vehicle_params
 from auv_core.trajectories import scenario_initial_eta
+from auv_core.vehicle import ParameterError, VehicleParams, load_vehicle_params
 from vehicle_sim import plant
 from vehicle_sim.disturbances import NAMES, Disturbance, make_disturbance
 from vehicle_sim.truthlog import TRUTH, write_table

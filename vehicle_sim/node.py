@@ -37,7 +37,7 @@ from auv_core.link.codec import (
     us_of_ms,
 )
 from auv_core.link.endpoint import Address, Endpoint
-from auv_core.params import VehicleParams
+from auv_core.vehicle import VehicleParams
 from vehicle_sim import plant
 from vehicle_sim.disturbances import Disturbance
 from vehicle_sim.truthlog import TRUTH, write_table

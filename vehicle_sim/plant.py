@@ -3,7 +3,7 @@
 The state is immutable; ``step`` returns a new one. Integration is classical fixed-step RK4
 with ``ceil(dt / max_substep)`` sub-steps, compiled (auv_core.kernels); the actuators are part
 of the integrated state, so a rudder that is still moving is integrated as accurately as the
-hull. :mod:`vehicle_sim.reference` is the same plant in plain numpy, for the tests.
+hull. :mod:`vehicle_sim.matrix_plant` is the same plant in plain numpy, the tests' oracle.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 
 from auv_core import kernels
 from auv_core.kinematics import PITCH_SINGULARITY_MARGIN_RAD, FloatArray, check_pitch
-from auv_core.params import VehicleParams
+from auv_core.vehicle import VehicleParams
 from vehicle_sim.actuators import N_COMMANDS
 from vehicle_sim.disturbances import Disturbance
 

@@ -55,8 +55,8 @@ from auv_core.kinematics import FloatArray
 from auv_core.mission.errors import MissionError, MissionRefused
 from auv_core.mission.items import Command, Frame, MissionItem, Refusal, xy_of_int
 from auv_core.mission.path import DEFAULT_ACCEPTANCE_M, MissionPath, MissionPathError
-from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample
+from auv_core.vehicle import VehicleParams
 
 DEFAULT_SPEED = 1.0  # m/s before any DO_CHANGE_SPEED: the AUV2000's cruising speed
 _WGS84_A, _WGS84_F = 6378137.0, 1.0 / 298.257223563

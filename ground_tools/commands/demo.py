@@ -8,7 +8,7 @@ from typing import Any
 
 
 def register(sub: Any) -> None:
-    from controller_service.config import METHODS
+    from controller_service.gains import METHODS
     from ground_tools.demo import DEFAULT_MISSION
 
     dm = sub.add_parser(

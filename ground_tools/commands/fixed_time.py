@@ -20,7 +20,7 @@ def register(sub: Any) -> None:
 
 
 def _cmd_fixed_time(args: argparse.Namespace) -> int:
-    from controller_service.config import load_gains
+    from controller_service.gains import load_gains
     from ground_tools.fixed_time import report
 
     print(report(load_gains(args.gains)))

@@ -7,7 +7,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from auv_core.params import load_vehicle_params
+from auv_core.vehicle import load_vehicle_params
 from vehicle_sim.disturbances import NAMES, make_disturbance
 
 

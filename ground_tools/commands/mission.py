@@ -52,8 +52,8 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     from auv_core.link.mission_client import MissionTransferError, clear, download, upload
     from auv_core.mission.files import describe_mission, read_mission, write_mission
     from auv_core.mission.planner import mission_limits
-    from auv_core.params import load_vehicle_params
-    from controller_service.config import load_gains
+    from auv_core.vehicle import load_vehicle_params
+    from controller_service.gains import load_gains
 
     # The vehicle file's limits and the default GDN_UMAX: what the controller plans with unless
     # it was started with other gains.

@@ -73,7 +73,7 @@ def _cmd_param(args: argparse.Namespace) -> int:
 def _save_params(path: Path, values: dict[str, float]) -> str:
     """Write the vehicle's parameters as a gains overlay that --gains loads."""
     from auv_core.link.param_protocol import wire_equal
-    from controller_service.config import load_gains
+    from controller_service.gains import load_gains
     from controller_service.parameters import ParamError, ParamTable, write_gains_overlay
 
     table = ParamTable.from_gains(load_gains())

@@ -7,7 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from auv_core.params import load_vehicle_params
+from auv_core.vehicle import load_vehicle_params
 from ground_tools.commands import RERUN_HELP
 from vehicle_sim.disturbances import NAMES
 
@@ -83,7 +83,7 @@ def register(sub: Any) -> None:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
-    from controller_service.config import load_gains
+    from controller_service.gains import load_gains
     from controller_service.nominal import load_nominal_model
     from ground_tools.studies import reproduce
 

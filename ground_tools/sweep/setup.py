@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from auv_core.params import VehicleParams, check_physics, load_vehicle_params
 from auv_core.trajectories import scenario_initial_eta, scenario_reference
-from controller_service.config import Gains, load_gains
+from auv_core.vehicle import VehicleParams, check_physics, load_vehicle_params
+from controller_service.gains import Gains, load_gains
 from controller_service.nominal import load_perturbation, perturbed
 from ground_tools.sweep.spec import InitialState, Point, vehicle_key_parts
 from vehicle_sim import plant

@@ -62,7 +62,7 @@ from typing import Any
 
 import numpy as np
 
-from controller_service.config import METHODS
+from controller_service.gains import METHODS
 
 
 class SpecError(ValueError):
@@ -438,7 +438,7 @@ def _factor(v: Any, where: str, src: str) -> float:
 
 
 def _gains(value: Any, src: str, base: Path) -> tuple[str, str]:
-    from controller_service.config import default_gains_path, load_gains
+    from controller_service.gains import default_gains_path, load_gains
 
     if not isinstance(value, str):
         raise SpecError(f'{src}: axes.gains: each entry is a path or "default", got {value!r}')
@@ -459,7 +459,7 @@ def check_vehicle_key(key: str, where: str) -> str:
     from dataclasses import fields as dc_fields
     from typing import get_type_hints
 
-    from auv_core.params import VehicleParams
+    from auv_core.vehicle import VehicleParams
 
     section, _, name = key.partition(".")
     sections = {f.name: f for f in dc_fields(VehicleParams) if f.name != "source"}
@@ -489,7 +489,7 @@ def vehicle_key_parts(name: str) -> tuple[str, int | None]:
 
 def check_param_id(pid: str, where: str, value: float | None = None) -> None:
     """A known parameter id and, with ``value``, a value its range admits."""
-    from controller_service.config import load_gains
+    from controller_service.gains import load_gains
     from controller_service.parameters import IDS, ParamError, ParamTable
 
     if pid not in IDS:

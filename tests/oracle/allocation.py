@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from auv_core.params import VehicleParams
+from auv_core.vehicle import VehicleParams
 from controller_service.authority import servo_constants
 
 _SWEEPS = 20

@@ -11,11 +11,11 @@ import numpy as np
 
 from auv_core import kernels
 from auv_core.kinematics import FloatArray
-from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample
+from auv_core.vehicle import VehicleParams
 from controller_service.authority import authority
-from controller_service.config import METHODS, Gains
 from controller_service.controller import OUTPUT, ControlOutput
+from controller_service.gains import METHODS, Gains
 from controller_service.parameters import needs_rebuild
 from oracle.allocation import SERVO_CHANNELS, ServoModel, allocate
 from oracle.guidance import OuterLoop

@@ -33,7 +33,7 @@ import numpy as np
 from auv_core.kinematics import FloatArray, euler_rate_matrix_inv, rotation_nb, ssa
 from auv_core.trajectories import ReferenceSample, tangent_attitude
 from controller_service.authority import Authority
-from controller_service.config import Guidance, Kinematic
+from controller_service.gains import Guidance, Kinematic
 
 
 def stopping_rate(alpha: float, jerk: float, error: float) -> float:

@@ -20,10 +20,10 @@ import numpy as np
 
 from auv_core.fractional import FastFractional
 from auv_core.kinematics import FloatArray
-from controller_service.config import Adaptive, Fontsm, Reaching
-from controller_service.config import Method1 as Method1Gains
-from controller_service.config import Method2 as Method2Gains
-from controller_service.config import Method3 as Method3Gains
+from controller_service.gains import Adaptive, Fontsm, Reaching
+from controller_service.gains import Method1 as Method1Gains
+from controller_service.gains import Method2 as Method2Gains
+from controller_service.gains import Method3 as Method3Gains
 
 
 def sig(x: FloatArray, k: float) -> FloatArray:

@@ -43,10 +43,10 @@ import numpy as np
 
 from auv_core import kernels
 from auv_core.kinematics import FloatArray, ssa
-from auv_core.params import VehicleParams
 from auv_core.trajectories import ReferenceSample
-from controller_service.config import Remus
+from auv_core.vehicle import VehicleParams
 from controller_service.controller import REMUS_INTEGRALS, integral_bound
+from controller_service.gains import Remus
 
 #: The integrals, in the order of the compiled controller's state row.
 INTEGRALS = REMUS_INTEGRALS.names

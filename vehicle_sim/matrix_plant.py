@@ -1,4 +1,4 @@
-"""The plant written plainly with the matrices of auv_core.hydrodynamics: the test oracle.
+"""The plant written plainly with the matrices of auv_core.hydrodynamics: the tests' oracle.
 
 Slow (a linear solve and several 6x6 matrices per evaluation) but easy to check against the
 book; :mod:`vehicle_sim.plant` must agree with it to rounding.
@@ -11,7 +11,7 @@ import numpy as np
 from auv_core import hydrodynamics as hd
 from auv_core.kernels import ACTUATORS, ETA, N_STATE, NU, X_ROLLMASS, X_RUDDER, X_SHIFTER, X_THRUST
 from auv_core.kinematics import FloatArray, jacobian, rotation_nb
-from auv_core.params import VehicleParams
+from auv_core.vehicle import VehicleParams
 from vehicle_sim.disturbances import Disturbance
 
 

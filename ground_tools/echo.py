@@ -1,6 +1,6 @@
 """The bare floor of a lockstep exchange: state out, actuator reply back, nothing else.
 
-``python -m auv_core.link.echo --listen HOST:PORT --cycles N`` answers N states and exits;
+``python -m ground_tools.echo --listen HOST:PORT --cycles N`` answers N states and exits;
 :func:`drive` plays the simulator's side (publish ATTITUDE + LOCAL_POSITION_NED, wait for the
 HIL_ACTUATOR_CONTROLS echoing it) with the project's own endpoint and codecs, so
 ``mavlink_echo_cycle_us`` measures exactly the wire cost that the full stack pays too.
