@@ -1,15 +1,16 @@
 """Typed, frozen configuration sections read from TOML tables, validated at the edge.
 
 A section is a frozen dataclass whose fields carry their constraint in ``metadata`` (use
-:func:`num`, :func:`vec`, :func:`flag`, :func:`choice`). :func:`build_section` checks that every
-key is present, no unknown key is there, and every value has the right type, is finite and has
-the right sign; the error names the file and the key.
+:func:`num`, :func:`vec`, :func:`flag`, :func:`choice`; their keyword arguments declare a field
+as a tunable parameter, :class:`Exposed`). :func:`build_section` checks that every key is
+present, no unknown key is there, and every value has the right type, is finite and has the
+right sign; the error names the file and the key.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import field, fields
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 NEG = "negative"
@@ -36,24 +37,89 @@ class ConfigError(ValueError):
     """A configuration file is malformed; the message names the file and the key."""
 
 
-def num(sign: str = ANY) -> Any:
-    """A finite number with a sign constraint."""
-    return field(metadata={"kind": "num", "sign": sign})
+@dataclass(frozen=True)
+class Exposed:
+    """How a field is exposed as a tunable parameter (e.g. the controller's MAVLink table).
+
+    ``key`` names it (the table adds a section prefix and, for a vector, the element), ``text``
+    says what it is, with its unit; ``hi`` is its upper bound (``hi_open``: excluded), the
+    lower bound being the field's sign. ``rebuild``: a change needs a new consumer (it cannot
+    be swapped in while running). ``on``: for a 6-vector, whether it acts on "eta" (pose) or
+    "nu" (body velocity), which names its elements.
+    """
+
+    key: str
+    text: str
+    hi: float | None = None
+    hi_open: bool = False
+    rebuild: bool = False
+    on: str | None = None
 
 
-def vec(n: int, sign: str = ANY) -> Any:
+def _exposed(
+    kind: str,
+    key: str | None,
+    text: str | None,
+    hi: float | None,
+    hi_open: bool,
+    rebuild: bool,
+    on: str | None,
+    n: int | None = None,
+) -> Exposed | None:
+    if key is None:
+        if text is not None or hi is not None or hi_open or rebuild or on is not None:
+            raise TypeError("a parameter declaration needs its key= (text=, hi=, ... without it)")
+        return None
+    if not text:
+        raise TypeError(f"parameter {key}: text= (what it is, with its unit) is required")
+    if kind in ("num", "vec") and hi is None:
+        raise TypeError(f"parameter {key}: hi= (its upper bound) is required for a number")
+    if (on is not None or n == 6) and (n != 6 or on not in ("eta", "nu")):
+        raise TypeError(f"parameter {key}: on= must be 'eta' or 'nu' for a 6-vector (only)")
+    return Exposed(key, text, hi, hi_open, rebuild, on)
+
+
+def num(
+    sign: str = ANY,
+    *,
+    key: str | None = None,
+    text: str | None = None,
+    hi: float | None = None,
+    hi_open: bool = False,
+    rebuild: bool = False,
+) -> Any:
+    """A finite number with a sign constraint; ``key=`` ... expose it (:class:`Exposed`)."""
+    param = _exposed("num", key, text, hi, hi_open, rebuild, None)
+    return field(metadata={"kind": "num", "sign": sign, "param": param})
+
+
+def vec(
+    n: int,
+    sign: str = ANY,
+    *,
+    key: str | None = None,
+    text: str | None = None,
+    hi: float | None = None,
+    rebuild: bool = False,
+    on: str | None = None,
+) -> Any:
     """A list of ``n`` finite numbers, each with the sign constraint; stored as a tuple."""
-    return field(metadata={"kind": "vec", "n": n, "sign": sign})
+    param = _exposed("vec", key, text, hi, False, rebuild, on, n)
+    return field(metadata={"kind": "vec", "n": n, "sign": sign, "param": param})
 
 
-def flag() -> Any:
+def flag(*, key: str | None = None, text: str | None = None, rebuild: bool = False) -> Any:
     """A boolean."""
-    return field(metadata={"kind": "bool"})
+    param = _exposed("bool", key, text, None, False, rebuild, None)
+    return field(metadata={"kind": "bool", "param": param})
 
 
-def choice(*options: str) -> Any:
+def choice(
+    *options: str, key: str | None = None, text: str | None = None, rebuild: bool = False
+) -> Any:
     """A string from ``options``."""
-    return field(metadata={"kind": "str", "options": options})
+    param = _exposed("str", key, text, None, False, rebuild, None)
+    return field(metadata={"kind": "str", "options": options, "param": param})
 
 
 def table_at(data: dict[str, Any], path: tuple[str, ...], src: str, error: type[ValueError]) -> Any:

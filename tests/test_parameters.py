@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from dataclasses import fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from auv_core.config import POS, flag, num, vec
 from auv_core.trajectories import scenario_reference
 from controller_service.controller import Controller
 from controller_service.gains import METHODS, Gains, load_gains
@@ -26,6 +27,7 @@ from controller_service.parameters import (
     SECTIONS,
     ParamError,
     ParamTable,
+    _build,
     default_doc_path,
     needs_rebuild,
     overlay_toml,
@@ -64,6 +66,32 @@ def test_every_gains_leaf_is_one_parameter() -> None:
     assert set(covered) == set(_leaves(GAINS))
     assert max(covered.values()) == 1
     assert len(IDS) == 161  # 138 for the paper's methods, 23 for the REMUS-class baseline
+
+
+def test_a_field_without_a_parameter_key_fails_at_import() -> None:
+    @dataclass(frozen=True)
+    class Undeclared:
+        named: float = num(POS, key="NAMED", hi=1.0, text="a declared gain")
+        bare: float = num(POS)
+
+    with pytest.raises(TypeError, match=r"gains\.py: kinematic\.bare has no parameter key"):
+        _build({"kinematic": Undeclared})
+
+
+@pytest.mark.parametrize(
+    ("make", "reason"),
+    [
+        (lambda: num(POS, key="K", text="a gain"), "hi= .* is required"),
+        (lambda: num(POS, key="K", hi=1.0), "text= .* is required"),
+        (lambda: vec(6, POS, key="K", hi=1.0, text="a gain"), "on= must be 'eta' or 'nu'"),
+        (lambda: vec(3, POS, key="K", hi=1.0, text="a gain", on="nu"), "on= must be"),
+        (lambda: num(POS, hi=1.0), "needs its key="),
+        (lambda: flag(text="a flag"), "needs its key="),
+    ],
+)
+def test_an_incomplete_declaration_fails_where_it_is_made(make: Any, reason: str) -> None:
+    with pytest.raises(TypeError, match=reason):
+        make()
 
 
 @pytest.mark.parametrize(
