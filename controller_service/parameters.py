@@ -42,12 +42,19 @@ import math
 import re
 import sys
 from dataclasses import dataclass, fields
+from functools import cache
 from pathlib import Path
 from typing import Any, get_type_hints
 
 from auv_core.config import NONNEG, POS, Exposed
 from auv_core.files import write_atomic
-from controller_service.gains import Gains, GainsError, gains_from_dict, load_gains
+from controller_service.gains import (
+    Gains,
+    GainsError,
+    default_gains_path,
+    gains_from_dict,
+    load_gains,
+)
 
 #: MAV_PARAM_TYPE values (the MAVLink common dialect; only the link package imports pymavlink).
 REAL32 = 9
@@ -289,9 +296,25 @@ _OVERLAY_HEADER = """\
 """
 
 
+def shipped_gains() -> Gains:
+    """The shipped defaults (data/gains.toml): the base every overlay is a diff to.
+
+    The node writes an overlay on every accepted PARAM_SET; the file is read once and read
+    again only if it changed on disk (a stat, not a parse), so that the overlay stays a diff to
+    the file its ``extends = "default"`` will load. Gains are frozen: one copy serves all.
+    """
+    path = default_gains_path()
+    return _shipped_at(path, path.stat().st_mtime_ns)
+
+
+@cache
+def _shipped_at(path: Path, mtime_ns: int) -> Gains:
+    return load_gains(path)
+
+
 def overlay_toml(gains: Gains) -> str:
     """An overlay file (``extends = "default"``) listing only what differs from the defaults."""
-    base = load_gains()
+    base = shipped_gains()
     lines = [_OVERLAY_HEADER + 'extends = "default"']
     for name, cls in SECTIONS.items():
         new, old = getattr(gains, name), getattr(base, name)

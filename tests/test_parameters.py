@@ -4,6 +4,7 @@ gains swapped into a running controller."""
 from __future__ import annotations
 
 import math
+import os
 from collections import Counter
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -15,6 +16,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.config import POS, flag, num, vec
 from auv_core.trajectories import scenario_reference
+from controller_service import gains as gains_module
+from controller_service import parameters
 from controller_service.controller import Controller
 from controller_service.gains import METHODS, Gains, load_gains
 from controller_service.nominal import load_nominal_model
@@ -219,6 +222,36 @@ def test_overlay_round_trips_through_load_gains(tmp_path: Path) -> None:
     assert replace(back, source=table.gains.source) == table.gains
     assert back.guidance.mode == "literal" and back.reaching.delta_s == 0.03
     assert sorted(p.name for p in tmp_path.iterdir()) == ["gains_params.toml"]  # no temp left
+
+
+def test_overlays_read_the_shipped_gains_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    parameters.overlay_toml(GAINS)  # the shipped gains are read at most by the first overlay
+    table = ParamTable(GAINS)
+
+    def no_read(*_: Any) -> Gains:
+        raise AssertionError("overlay_toml re-read the shipped gains file")
+
+    monkeypatch.setattr(parameters, "load_gains", no_read)
+    monkeypatch.setattr(gains_module, "_read", no_read)
+    for value in (2.0, 2.5, 3.0):  # as the node's PARAM_SET path does on each accepted change
+        table.gains = table.set("FNT_X1_U", value)
+        assert f"X1 = [{value!r}," in parameters.overlay_toml(table.gains)
+
+
+def test_an_overlay_is_a_diff_to_the_shipped_gains_as_they_are_now(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    shipped = tmp_path / "gains.toml"
+    text = gains_module.default_gains_path().read_text(encoding="utf-8")
+    shipped.write_text(text, encoding="utf-8")
+    monkeypatch.setattr(parameters, "default_gains_path", lambda: shipped)
+    monkeypatch.setattr(gains_module, "default_gains_path", lambda: shipped)
+    assert "[reaching]" not in parameters.overlay_toml(GAINS)
+    stat = shipped.stat()
+    shipped.write_text(text.replace("delta_s = 0.01 ", "delta_s = 0.02 ", 1), encoding="utf-8")
+    os.utime(shipped, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))  # an edit, later
+    assert load_gains().reaching.delta_s == 0.02
+    assert "[reaching]\ndelta_s = 0.01" in parameters.overlay_toml(GAINS)  # back to what runs
 
 
 def test_overlay_of_the_defaults_changes_nothing(tmp_path: Path) -> None:
