@@ -62,7 +62,25 @@ _HI_FRACTION = 1.0
 
 
 class GainsError(ConfigError):
-    """A gains file is malformed; the message names the file and the key."""
+    """A gains file is malformed; the message names the file and the key.
+
+    A cross-check between fields also carries them as data: ``keys``, the (section, field)
+    pairs it is about, and ``template``, the message after the file with ``{0}``, ``{1}``, ...
+    where their names go (so the parameter table can name them by their ids).
+    """
+
+    def __init__(
+        self, message: str, *, template: str = "", keys: tuple[tuple[str, str], ...] = ()
+    ) -> None:
+        super().__init__(message)
+        self.template = template
+        self.keys = keys
+
+
+def _cross_check(source: str, template: str, *keys: tuple[str, str]) -> GainsError:
+    """The GainsError of a cross-check on ``keys``: ``template`` with their dotted names."""
+    names = [f"{section}.{name}" for section, name in keys]
+    return GainsError(f"{source}: {template.format(*names)}", template=template, keys=keys)
 
 
 @dataclass(frozen=True)
@@ -376,16 +394,24 @@ def gains_from_dict(data: dict[str, Any], *, source: str = "<memory>") -> Gains:
     gains = Gains(**sections, source=source)
     f = gains.fontsm
     if not 0.0 < f.alpha < 1.0:
-        raise GainsError(f"{source}: fontsm.alpha = {f.alpha} must be in (0, 1)")
-    if gains.guidance.u_min_m_s > gains.guidance.u_max_m_s:
-        raise GainsError(f"{source}: guidance.u_min_m_s must not exceed guidance.u_max_m_s")
+        raise _cross_check(source, f"{{0}} = {f.alpha} must be in (0, 1)", ("fontsm", "alpha"))
     g = gains.guidance
+    if g.u_min_m_s > g.u_max_m_s:
+        raise _cross_check(
+            source, "{0} must not exceed {1}", ("guidance", "u_min_m_s"), ("guidance", "u_max_m_s")
+        )
     for key in ("pitch_hold_fraction", "pitch_accel_fraction", "pitch_rate_fraction",
                 "yaw_accel_fraction"):  # fmt: skip
         if getattr(g, key) > 1.0:
-            raise GainsError(f"{source}: guidance.{key} must not exceed 1 (a share of a limit)")
+            raise _cross_check(
+                source, "{0} must not exceed 1 (a share of a limit)", ("guidance", key)
+            )
     # Holding theta_c and stopping the pitch share the one moment of the shifter.
     if g.pitch_hold_fraction + g.pitch_accel_fraction > 1.0:
-        raise GainsError(f"{source}: guidance.pitch_hold_fraction + "
-                         "guidance.pitch_accel_fraction must not exceed 1")  # fmt: skip
+        raise _cross_check(
+            source,
+            "{0} + {1} must not exceed 1",
+            ("guidance", "pitch_hold_fraction"),
+            ("guidance", "pitch_accel_fraction"),
+        )
     return gains

@@ -181,22 +181,10 @@ def _fmt(value: float) -> str:
     return f"{value:.9g}"
 
 
-_DOTTED = re.compile(r"\b([a-z][a-z0-9]*)\.(\w+)(?:\[(\d)\])?")
-
-
-def _ids_for_keys(message: str) -> str:
-    """'guidance.u_min_m_s must not exceed ...' -> 'GDN_UMIN must not exceed ...'."""
-
-    def sub(m: re.Match[str]) -> str:
-        index = int(m.group(3)) if m.group(3) is not None else None
-        p = _BY_PATH.get((m.group(1), m.group(2), index)) or _BY_PATH.get(
-            (m.group(1), m.group(2), 0)
-        )
-        if p is None:
-            return m.group(0)
-        return p.id if index is not None or p.index is None else p.id.rsplit("_", 1)[0]
-
-    return _DOTTED.sub(sub, message)
+def _id_of(section: str, name: str) -> str:
+    """The id of a field: its own for a scalar, the common stem of its elements for a vector."""
+    p = _BY_PATH.get((section, name, None))
+    return p.id if p is not None else _BY_PATH[(section, name, 0)].id.rsplit("_", 1)[0]
 
 
 _SOURCE_SUFFIX = " + PARAM_SET"
@@ -267,7 +255,9 @@ class ParamTable:
         try:
             return gains_from_dict(data, source=source)
         except GainsError as exc:
-            raise ParamError(_ids_for_keys(str(exc).removeprefix(f"{source}: "))) from exc
+            if exc.keys:  # a cross-check: name the fields it is about by their ids
+                raise ParamError(exc.template.format(*(_id_of(*k) for k in exc.keys))) from exc
+            raise ParamError(str(exc).removeprefix(f"{source}: ")) from exc
 
 
 def needs_rebuild(old: Gains, new: Gains) -> bool:

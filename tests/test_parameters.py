@@ -19,7 +19,7 @@ from auv_core.trajectories import scenario_reference
 from controller_service import gains as gains_module
 from controller_service import parameters
 from controller_service.controller import Controller
-from controller_service.gains import METHODS, Gains, load_gains
+from controller_service.gains import METHODS, Gains, GainsError, gains_from_dict, load_gains
 from controller_service.nominal import load_nominal_model
 from controller_service.parameters import (
     ID_PATTERN,
@@ -194,6 +194,31 @@ def test_cross_check_holds_after_a_change_of_the_other_bound() -> None:
     with pytest.raises(ParamError, match="GDN_UMIN must not exceed GDN_UMAX"):
         table.set("GDN_UMAX", 0.5)
     assert table.set("GDN_UMAX", 1.0).guidance.u_max_m_s == 1.0  # equal bounds are fine
+
+
+@pytest.mark.parametrize(
+    ("changes", "keys", "text"),
+    [
+        ({("guidance", "u_min_m_s"): 3.0}, (("guidance", "u_min_m_s"), ("guidance", "u_max_m_s")),
+         "guidance.u_min_m_s must not exceed guidance.u_max_m_s"),
+        ({("fontsm", "alpha"): 1.0}, (("fontsm", "alpha"),),
+         "fontsm.alpha = 1.0 must be in (0, 1)"),
+        ({("guidance", "pitch_hold_fraction"): 0.7, ("guidance", "pitch_accel_fraction"): 0.7},
+         (("guidance", "pitch_hold_fraction"), ("guidance", "pitch_accel_fraction")),
+         "guidance.pitch_hold_fraction + guidance.pitch_accel_fraction must not exceed 1"),
+    ],
+)  # fmt: skip
+def test_cross_check_errors_carry_the_fields_they_are_about(
+    changes: dict[tuple[str, str], float], keys: tuple[tuple[str, str], ...], text: str
+) -> None:
+    data = parameters._as_table(GAINS)
+    for (section, name), value in changes.items():
+        data[section][name] = value
+    with pytest.raises(GainsError) as info:
+        gains_from_dict(data, source="x.toml")
+    assert str(info.value) == f"x.toml: {text}"  # the file's message, as before
+    assert info.value.keys == keys  # and the fields as data, for the parameter ids
+    assert info.value.template.format(*(f"{s}.{f}" for s, f in keys)) == text
 
 
 def test_needs_rebuild_only_for_alpha_and_mode() -> None:
