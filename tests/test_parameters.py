@@ -4,8 +4,9 @@ gains swapped into a running controller."""
 from __future__ import annotations
 
 import math
+import os
 from collections import Counter
-from dataclasses import fields, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -13,9 +14,12 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from auv_core.config import POS, flag, num, vec
 from auv_core.trajectories import scenario_reference
+from controller_service import gains as gains_module
+from controller_service import parameters
 from controller_service.controller import Controller
-from controller_service.gains import METHODS, Gains, load_gains
+from controller_service.gains import METHODS, Gains, GainsError, gains_from_dict, load_gains
 from controller_service.nominal import load_nominal_model
 from controller_service.parameters import (
     ID_PATTERN,
@@ -26,6 +30,7 @@ from controller_service.parameters import (
     SECTIONS,
     ParamError,
     ParamTable,
+    _build,
     default_doc_path,
     needs_rebuild,
     overlay_toml,
@@ -64,6 +69,32 @@ def test_every_gains_leaf_is_one_parameter() -> None:
     assert set(covered) == set(_leaves(GAINS))
     assert max(covered.values()) == 1
     assert len(IDS) == 161  # 138 for the paper's methods, 23 for the REMUS-class baseline
+
+
+def test_a_field_without_a_parameter_key_fails_at_import() -> None:
+    @dataclass(frozen=True)
+    class Undeclared:
+        named: float = num(POS, key="NAMED", hi=1.0, text="a declared gain")
+        bare: float = num(POS)
+
+    with pytest.raises(TypeError, match=r"gains\.py: kinematic\.bare has no parameter key"):
+        _build({"kinematic": Undeclared})
+
+
+@pytest.mark.parametrize(
+    ("make", "reason"),
+    [
+        (lambda: num(POS, key="K", text="a gain"), "hi= .* is required"),
+        (lambda: num(POS, key="K", hi=1.0), "text= .* is required"),
+        (lambda: vec(6, POS, key="K", hi=1.0, text="a gain"), "on= must be 'eta' or 'nu'"),
+        (lambda: vec(3, POS, key="K", hi=1.0, text="a gain", on="nu"), "on= must be"),
+        (lambda: num(POS, hi=1.0), "needs its key="),
+        (lambda: flag(text="a flag"), "needs its key="),
+    ],
+)
+def test_an_incomplete_declaration_fails_where_it_is_made(make: Any, reason: str) -> None:
+    with pytest.raises(TypeError, match=reason):
+        make()
 
 
 @pytest.mark.parametrize(
@@ -165,6 +196,31 @@ def test_cross_check_holds_after_a_change_of_the_other_bound() -> None:
     assert table.set("GDN_UMAX", 1.0).guidance.u_max_m_s == 1.0  # equal bounds are fine
 
 
+@pytest.mark.parametrize(
+    ("changes", "keys", "text"),
+    [
+        ({("guidance", "u_min_m_s"): 3.0}, (("guidance", "u_min_m_s"), ("guidance", "u_max_m_s")),
+         "guidance.u_min_m_s must not exceed guidance.u_max_m_s"),
+        ({("fontsm", "alpha"): 1.0}, (("fontsm", "alpha"),),
+         "fontsm.alpha = 1.0 must be in (0, 1)"),
+        ({("guidance", "pitch_hold_fraction"): 0.7, ("guidance", "pitch_accel_fraction"): 0.7},
+         (("guidance", "pitch_hold_fraction"), ("guidance", "pitch_accel_fraction")),
+         "guidance.pitch_hold_fraction + guidance.pitch_accel_fraction must not exceed 1"),
+    ],
+)  # fmt: skip
+def test_cross_check_errors_carry_the_fields_they_are_about(
+    changes: dict[tuple[str, str], float], keys: tuple[tuple[str, str], ...], text: str
+) -> None:
+    data = parameters._as_table(GAINS)
+    for (section, name), value in changes.items():
+        data[section][name] = value
+    with pytest.raises(GainsError) as info:
+        gains_from_dict(data, source="x.toml")
+    assert str(info.value) == f"x.toml: {text}"  # the file's message, as before
+    assert info.value.keys == keys  # and the fields as data, for the parameter ids
+    assert info.value.template.format(*(f"{s}.{f}" for s, f in keys)) == text
+
+
 def test_needs_rebuild_only_for_alpha_and_mode() -> None:
     table = ParamTable(GAINS)
     assert needs_rebuild(GAINS, table.set("FNT_ALPHA", 0.6))
@@ -191,6 +247,36 @@ def test_overlay_round_trips_through_load_gains(tmp_path: Path) -> None:
     assert replace(back, source=table.gains.source) == table.gains
     assert back.guidance.mode == "literal" and back.reaching.delta_s == 0.03
     assert sorted(p.name for p in tmp_path.iterdir()) == ["gains_params.toml"]  # no temp left
+
+
+def test_overlays_read_the_shipped_gains_once(monkeypatch: pytest.MonkeyPatch) -> None:
+    parameters.overlay_toml(GAINS)  # the shipped gains are read at most by the first overlay
+    table = ParamTable(GAINS)
+
+    def no_read(*_: Any) -> Gains:
+        raise AssertionError("overlay_toml re-read the shipped gains file")
+
+    monkeypatch.setattr(parameters, "load_gains", no_read)
+    monkeypatch.setattr(gains_module, "_read", no_read)
+    for value in (2.0, 2.5, 3.0):  # as the node's PARAM_SET path does on each accepted change
+        table.gains = table.set("FNT_X1_U", value)
+        assert f"X1 = [{value!r}," in parameters.overlay_toml(table.gains)
+
+
+def test_an_overlay_is_a_diff_to_the_shipped_gains_as_they_are_now(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    shipped = tmp_path / "gains.toml"
+    text = gains_module.default_gains_path().read_text(encoding="utf-8")
+    shipped.write_text(text, encoding="utf-8")
+    monkeypatch.setattr(parameters, "default_gains_path", lambda: shipped)
+    monkeypatch.setattr(gains_module, "default_gains_path", lambda: shipped)
+    assert "[reaching]" not in parameters.overlay_toml(GAINS)
+    stat = shipped.stat()
+    shipped.write_text(text.replace("delta_s = 0.01 ", "delta_s = 0.02 ", 1), encoding="utf-8")
+    os.utime(shipped, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))  # an edit, later
+    assert load_gains().reaching.delta_s == 0.02
+    assert "[reaching]\ndelta_s = 0.01" in parameters.overlay_toml(GAINS)  # back to what runs
 
 
 def test_overlay_of_the_defaults_changes_nothing(tmp_path: Path) -> None:
