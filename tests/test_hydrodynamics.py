@@ -1,4 +1,5 @@
-"""The 6-DOF model: M, C, D properties; compiled kernels against the matrix reference."""
+"""The 6-DOF model (auv_core.hydrodynamics, auv_core.kernels): M, C, D properties; compiled
+kernels against the matrix plant (vehicle_sim.matrix_plant)."""
 
 from __future__ import annotations
 
