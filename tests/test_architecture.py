@@ -213,6 +213,21 @@ def test_importing_the_mission_package_loads_no_pymavlink() -> None:
     assert out.stdout.strip() == "[]", out.stdout
 
 
+#: The parameter table and the declarations it is built from (issue 13): wire-free too; the
+#: parameter protocol (auv_core/link/param_protocol.py) is the only thing that encodes them.
+PARAMETER_TABLE = [ROOT / "controller_service" / "parameters.py",
+                   ROOT / "controller_service" / "gains.py"]  # fmt: skip
+
+
+@pytest.mark.parametrize("path", PARAMETER_TABLE, ids=lambda p: p.name)
+def test_the_parameter_table_never_reaches_pymavlink(path: Path) -> None:
+    chains = reached_imports(path)
+    bad = {name: " -> ".join(chain) for name, chain in chains.items()
+           if name.split(".")[0] == "pymavlink" or name.startswith("auv_core.link")}  # fmt: skip
+    assert not bad, bad
+    assert "controller_service.gains" in chains or path.name == "gains.py"  # it saw the imports
+
+
 RERUN_USERS = {
     ("controller_service", "telemetry.py"),  # the telemetry tap
     ("ground_tools", "recordings.py"),  # reading recordings back, the viewer, truth after a run
