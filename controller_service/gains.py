@@ -207,6 +207,21 @@ class Allocation:
     )
 
 
+# The switching part every baseline of Section 4.2 shares, declared once (field order, and so
+# the parameter table, stays as each section lists it).
+def _eps_s() -> Any:
+    return num(NONNEG, key="EPS", hi=_HI_FORCE, text="switching gain eps_s on sign(S)")
+
+
+def _l_s() -> Any:
+    return num(NONNEG, key="LS", hi=_HI_FORCE, text="switching gain l_s on S")
+
+
+def _boundary_layer() -> Any:
+    return num(NONNEG, key="BLAYER", hi=_HI_WIDTH,
+               text="boundary layer phi: sat(S/phi) for sign(S), 0 off")  # fmt: skip
+
+
 @dataclass(frozen=True)
 class Method1:
     """Non-singular fixed-time sliding surface (paper Section 4.2, ref. [26])."""
@@ -220,11 +235,9 @@ class Method1:
     l6: V6 = vec(6, POS, key="L6", hi=_HI_GAIN, on="nu", text="surface gain l6 on int e")
     z1: float = num(POS, key="Z1", hi=_HI_POWER, text="exponent z1 of sig^(2 z1 - 1)")
     z2: float = num(POS, key="Z2", hi=_HI_POWER, text="exponent z2 of sig^(2 z2 - 1)")
-    eps_s: float = num(NONNEG, key="EPS", hi=_HI_FORCE, text="switching gain eps_s on sign(S)")
-    l_s: float = num(NONNEG, key="LS", hi=_HI_FORCE, text="switching gain l_s on S")
-    boundary_layer: float = num(
-        NONNEG, key="BLAYER", hi=_HI_WIDTH, text="boundary layer phi: sat(S/phi) for sign(S), 0 off"
-    )
+    eps_s: float = _eps_s()
+    l_s: float = _l_s()
+    boundary_layer: float = _boundary_layer()
     scale_by_mass: bool = flag(key="MSCALE", text="terms times M (0/1)")
 
 
@@ -236,11 +249,9 @@ class Method2:
     l3: V6 = vec(6, POS, key="L3", hi=_HI_GAIN, on="nu", text="surface gain l3 on sig^(q1)(e)")
     gamma1: float = num(POS, key="GAMMA1", hi=_HI_POWER, text="exponent gamma1 of sig^(gamma1)(x)")
     q1: float = num(POS, key="Q1", hi=_HI_POWER, text="exponent q1 of sig^(q1)(e)")
-    eps_s: float = num(NONNEG, key="EPS", hi=_HI_FORCE, text="switching gain eps_s on sign(S)")
-    l_s: float = num(NONNEG, key="LS", hi=_HI_FORCE, text="switching gain l_s on S")
-    boundary_layer: float = num(
-        NONNEG, key="BLAYER", hi=_HI_WIDTH, text="boundary layer phi: sat(S/phi) for sign(S), 0 off"
-    )
+    eps_s: float = _eps_s()
+    l_s: float = _l_s()
+    boundary_layer: float = _boundary_layer()
     scale_by_mass: bool = flag(key="MSCALE", text="switching terms times M (0/1)")
 
 
@@ -249,11 +260,9 @@ class Method3:
     """Robust integral sliding mode (paper Section 4.2, ref. [5])."""
 
     l1: V6 = vec(6, POS, key="L1", hi=_HI_GAIN, on="nu", text="surface gain l1 on int e")
-    eps_s: float = num(NONNEG, key="EPS", hi=_HI_FORCE, text="switching gain eps_s on sign(S)")
-    l_s: float = num(NONNEG, key="LS", hi=_HI_FORCE, text="switching gain l_s on S")
-    boundary_layer: float = num(
-        NONNEG, key="BLAYER", hi=_HI_WIDTH, text="boundary layer phi: sat(S/phi) for sign(S), 0 off"
-    )
+    eps_s: float = _eps_s()
+    l_s: float = _l_s()
+    boundary_layer: float = _boundary_layer()
     scale_by_mass: bool = flag(key="MSCALE", text="terms times M (0/1)")
 
 
