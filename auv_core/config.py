@@ -10,7 +10,7 @@ right sign; the error names the file and the key.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
 NEG = "negative"
@@ -42,10 +42,14 @@ class Exposed:
     """How a field is exposed as a tunable parameter (e.g. the controller's MAVLink table).
 
     ``key`` names it (the table adds a section prefix and, for a vector, the element), ``text``
-    says what it is, with its unit; ``hi`` is its upper bound (``hi_open``: excluded), the
-    lower bound being the field's sign. ``rebuild``: a change needs a new consumer (it cannot
-    be swapped in while running). ``on``: for a 6-vector, whether it acts on "eta" (pose) or
-    "nu" (body velocity), which names its elements.
+    says what it is and ``unit`` in what (empty: a pure number, or a unit per element that the
+    text names); ``hi`` is its upper bound (``hi_open``: excluded), the lower bound being the
+    field's sign. ``rebuild``: a change needs a new consumer (it cannot be swapped in while
+    running). ``on``: for a 6-vector, whether it acts on "eta" (pose) or "nu" (body velocity),
+    which names its elements. ``note``: where its default comes from or why (the paper's
+    table, "not given in the paper", ...). The default itself is the field's dataclass default.
+    ``slot``: the named slot of a consumer's flat configuration that takes the value as it is
+    (the controller's ``CFG``, generated from these declarations), empty if none does.
     """
 
     key: str
@@ -54,6 +58,9 @@ class Exposed:
     hi_open: bool = False
     rebuild: bool = False
     on: str | None = None
+    unit: str = ""
+    note: str = ""
+    slot: str = ""
 
 
 def _exposed(
@@ -65,9 +72,13 @@ def _exposed(
     rebuild: bool,
     on: str | None,
     n: int | None = None,
+    unit: str = "",
+    note: str = "",
+    slot: str = "",
 ) -> Exposed | None:
     if key is None:
-        if text is not None or hi is not None or hi_open or rebuild or on is not None:
+        if text is not None or hi is not None or hi_open or rebuild or on is not None or unit \
+                or note or slot:  # fmt: skip
             raise TypeError("a parameter declaration needs its key= (text=, hi=, ... without it)")
         return None
     if not text:
@@ -76,7 +87,26 @@ def _exposed(
         raise TypeError(f"parameter {key}: hi= (its upper bound) is required for a number")
     if (on is not None or n == 6) and (n != 6 or on not in ("eta", "nu")):
         raise TypeError(f"parameter {key}: on= must be 'eta' or 'nu' for a 6-vector (only)")
-    return Exposed(key, text, hi, hi_open, rebuild, on)
+    return Exposed(key, text, hi, hi_open, rebuild, on, unit, note, slot)
+
+
+def _declared(meta: dict[str, Any], default: Any) -> Any:
+    """The dataclass field of ``meta``, with ``default`` checked as a value from a file is."""
+    if default is MISSING:
+        return field(metadata=meta)
+    spec: Exposed | None = meta["param"]
+    what = spec.key if spec is not None else "a field"
+    if meta["kind"] == "vec" and isinstance(default, tuple):
+        default = list(default)
+    try:
+        value = _value(default, meta, what, "declaration", TypeError)
+    except TypeError as exc:
+        raise TypeError(f"default of {exc}") from None
+    if spec is not None and spec.hi is not None:
+        for x in value if isinstance(value, tuple) else (value,):
+            if x > spec.hi or (spec.hi_open and x == spec.hi):
+                raise TypeError(f"default of {what}: {x} is above its bound {spec.hi}")
+    return field(default=value, metadata=meta)
 
 
 def num(
@@ -87,10 +117,14 @@ def num(
     hi: float | None = None,
     hi_open: bool = False,
     rebuild: bool = False,
+    unit: str = "",
+    note: str = "",
+    slot: str = "",
+    default: Any = MISSING,
 ) -> Any:
     """A finite number with a sign constraint; ``key=`` ... expose it (:class:`Exposed`)."""
-    param = _exposed("num", key, text, hi, hi_open, rebuild, None)
-    return field(metadata={"kind": "num", "sign": sign, "param": param})
+    param = _exposed("num", key, text, hi, hi_open, rebuild, None, None, unit, note, slot)
+    return _declared({"kind": "num", "sign": sign, "param": param}, default)
 
 
 def vec(
@@ -102,24 +136,41 @@ def vec(
     hi: float | None = None,
     rebuild: bool = False,
     on: str | None = None,
+    unit: str = "",
+    note: str = "",
+    slot: str = "",
+    default: Any = MISSING,
 ) -> Any:
     """A list of ``n`` finite numbers, each with the sign constraint; stored as a tuple."""
-    param = _exposed("vec", key, text, hi, False, rebuild, on, n)
-    return field(metadata={"kind": "vec", "n": n, "sign": sign, "param": param})
+    param = _exposed("vec", key, text, hi, False, rebuild, on, n, unit, note, slot)
+    return _declared({"kind": "vec", "n": n, "sign": sign, "param": param}, default)
 
 
-def flag(*, key: str | None = None, text: str | None = None, rebuild: bool = False) -> Any:
-    """A boolean."""
-    param = _exposed("bool", key, text, None, False, rebuild, None)
-    return field(metadata={"kind": "bool", "param": param})
+def flag(
+    *,
+    key: str | None = None,
+    text: str | None = None,
+    rebuild: bool = False,
+    note: str = "",
+    slot: str = "",
+    default: Any = MISSING,
+) -> Any:
+    """A boolean (a slot takes it as 0.0 or 1.0)."""
+    param = _exposed("bool", key, text, None, False, rebuild, None, None, "", note, slot)
+    return _declared({"kind": "bool", "param": param}, default)
 
 
 def choice(
-    *options: str, key: str | None = None, text: str | None = None, rebuild: bool = False
+    *options: str,
+    key: str | None = None,
+    text: str | None = None,
+    rebuild: bool = False,
+    note: str = "",
+    default: Any = MISSING,
 ) -> Any:
     """A string from ``options``."""
-    param = _exposed("str", key, text, None, False, rebuild, None)
-    return field(metadata={"kind": "str", "options": options, "param": param})
+    param = _exposed("str", key, text, None, False, rebuild, None, None, "", note)
+    return _declared({"kind": "str", "options": options, "param": param}, default)
 
 
 def table_at(data: dict[str, Any], path: tuple[str, ...], src: str, error: type[ValueError]) -> Any:
@@ -150,7 +201,7 @@ def build_section(
     return cls(**values)
 
 
-def _value(raw: Any, meta: Any, key: str, src: str, error: type[ValueError]) -> Any:
+def _value(raw: Any, meta: Any, key: str, src: str, error: type[Exception]) -> Any:
     kind = meta["kind"]
     if kind == "bool":
         if not isinstance(raw, bool):
@@ -168,7 +219,7 @@ def _value(raw: Any, meta: Any, key: str, src: str, error: type[ValueError]) -> 
     return _number(raw, key, meta["sign"], src, error)
 
 
-def _number(value: Any, key: str, sign: str, src: str, error: type[ValueError]) -> float:
+def _number(value: Any, key: str, sign: str, src: str, error: type[Exception]) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise error(f"{src}: {key} must be a number, got {value!r}")
     out = float(value)

@@ -74,7 +74,7 @@ from the commands and tells the anti-windup when one runs at its rate limit.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numba
@@ -89,36 +89,47 @@ from auv_core.trajectories import ReferenceSample, tangent_angles
 from auv_core.vehicle import VehicleParams
 from controller_service.authority import authority, servo_constants
 from controller_service.gains import METHODS, Gains
+from controller_service.gains import SECTIONS as GAINS_SECTIONS
 from controller_service.parameters import needs_rebuild
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy")
 
-#: The configuration array: gains and limits as the kernels read them (6-vectors per DOF).
-CFG = Layout(
-    (
-        # outer loop (eq. 28), its guidance and its envelope (authority.Authority)
-        ("kappa_eta", 6), ("kappa_s", 6), ("rho_s", 6), ("omega_s", 6), ("integral_limit", 6),
-        ("literal", 1), ("max_correction", 1), ("u_min", 1), ("u_max", 1), ("rate_max", 1),
-        ("theta_max", 1), ("glide_slope", 1), ("q_max", 1), ("pitch_accel", 1),
-        ("pitch_jerk", 1), ("yaw_accel_per_u2", 1), ("yaw_jerk_per_u2", 1),
-        ("nu_c_dot_filter", 1), ("anti_windup", 1), ("anti_windup_rate", 1), ("dt", 1),
-        # AFtFoNTSMC (eq. 31, 40-43)
-        ("X1", 6), ("X2", 6), ("X3", 6), ("X4", 6), ("phi", 3), ("lam0", 3),
-        ("k_m", 1), ("k_p", 1), ("k_z", 1), ("k_h", 1), ("delta_s", 1), ("dead_zone", 1),
-        # the baselines: gain vectors and scalars whose meaning depends on the method
-        ("l_a", 6), ("l_b", 6), ("l_c", 6),
-        ("b_k1", 1), ("b_k2", 1), ("b_eps", 1), ("b_l_s", 1), ("b_scale_by_mass", 1),
-        ("b_boundary_layer", 1),
-        # the REMUS-class autopilot, and the clamps of its integrals (REMUS_INTEGRALS order)
-        ("rm_k_x", 1), ("rm_k_ix", 1), ("rm_along_max", 1), ("rm_k_u", 1), ("rm_k_iu", 1),
-        ("rm_lookahead", 1), ("rm_k_y", 1), ("rm_k_psi", 1), ("rm_k_r", 1), ("rm_k_ipsi", 1),
-        ("rm_k_z", 1), ("rm_k_iz", 1), ("rm_k_theta", 1), ("rm_k_q", 1), ("rm_k_itheta", 1),
-        ("rm_k_phi", 1), ("rm_k_p", 1), ("rm_int_limit", 6),
-        # allocation and the servo model (authority.servo_constants rows)
-        ("speed_floor", 1), ("weight", 1), ("x_g_max", 1), ("y_g_max", 1),
-        ("servo_scale", 3), ("servo_gain", 3), ("servo_reach", 3),
-    )
+
+def _declared_slots() -> tuple[tuple[str, str, str, int], ...]:
+    """(section, field, slot, width) of every gain declared with ``slot=`` in gains.py.
+
+    Those slots take the value as it is (a boolean as 0.0/1.0); a slot several declarations
+    feed (the baselines' ``l_a``, ``b_eps``, ...) takes the running method's.
+    """
+    out = []
+    for section, cls in GAINS_SECTIONS.items():
+        for f in fields(cls):
+            spec = f.metadata["param"]
+            if spec.slot:
+                out.append((section, f.name, spec.slot, f.metadata.get("n", 1)))
+    return tuple(out)
+
+
+DECLARED_SLOTS = _declared_slots()
+#: Slots computed from several gains or from the vehicle model (:func:`pack_config` says how).
+_DERIVED_SLOTS = (
+    # outer loop (eq. 28), scaled by the guidance, and its envelope (authority.Authority)
+    ("kappa_eta", 6), ("kappa_s", 6), ("rho_s", 6), ("literal", 1), ("theta_max", 1),
+    ("glide_slope", 1), ("q_max", 1), ("pitch_accel", 1), ("pitch_jerk", 1),
+    ("yaw_accel_per_u2", 1), ("yaw_jerk_per_u2", 1), ("dt", 1),
+    # AFtFoNTSMC's exponent ratios (eq. 31, 40)
+    ("k_m", 1), ("k_p", 1), ("k_z", 1), ("k_h", 1),
+    # the clamps of the REMUS-class integrals (REMUS_INTEGRALS order)
+    ("rm_int_limit", 6),
+    # allocation and the servo model (authority.servo_constants rows)
+    ("weight", 1), ("x_g_max", 1), ("y_g_max", 1),
+    ("servo_scale", 3), ("servo_gain", 3), ("servo_reach", 3),
 )  # fmt: skip
+#: The configuration array: gains and limits as the kernels read them (6-vectors per DOF), the
+#: declared slots first, then the derived ones (a name in both is an error of Layout).
+CFG = Layout(
+    tuple(dict.fromkeys((slot, width) for *_, slot, width in DECLARED_SLOTS)) + _DERIVED_SLOTS
+)
 C_KETA, C_KS, C_RHO, C_OM, C_ILIM = CFG.starts(
     "kappa_eta", "kappa_s", "rho_s", "omega_s", "integral_limit"
 )
@@ -218,51 +229,31 @@ def pack_config(method: str, gains: Gains, model: VehicleParams, dt: float) -> F
     # The velocity guidance slows the position loop; eq. 28 as printed takes the gains as given.
     scale = np.array([gd.position_gain_scale if velocity else 1.0] * 3 + [1.0] * 3)
     auth = authority(model, gd, gains.allocation.speed_floor_m_s)
-    f, r, a = gains.fontsm, gains.reaching, gains.adaptive
+    f, r = gains.fontsm, gains.reaching
     servo = servo_constants(model, dt)
-    values: dict[str, Any] = {
+    values: dict[str, Any] = {  # the declared slots: the running method's and the shared ones
+        slot: float(value) if isinstance(value := getattr(getattr(gains, section), name), bool)
+        else value
+        for section, name, slot, _ in DECLARED_SLOTS
+        if section == method or section not in METHODS
+    }  # fmt: skip
+    values.update({
         "kappa_eta": np.array(kin.kappa_eta) * scale, "kappa_s": np.array(kin.kappa_s) * scale,
-        "rho_s": np.array(kin.rho_s) * scale, "omega_s": kin.omega_s,
-        "integral_limit": gd.integral_limit, "literal": float(not velocity),
-        "max_correction": gd.max_correction_m_s, "u_min": gd.u_min_m_s, "u_max": gd.u_max_m_s,
-        "rate_max": gd.rate_max_rad_s, "theta_max": auth.theta_max_rad,
+        "rho_s": np.array(kin.rho_s) * scale, "literal": float(not velocity),
+        "theta_max": auth.theta_max_rad,
         "glide_slope": float(auth.glide_slope), "q_max": auth.pitch_rate_rad_s,
         "pitch_accel": auth.pitch_accel_rad_s2, "pitch_jerk": auth.pitch_jerk_rad_s3,
         "yaw_accel_per_u2": auth.yaw_accel_per_u2, "yaw_jerk_per_u2": auth.yaw_jerk_per_u2,
-        "nu_c_dot_filter": gd.nu_c_dot_filter_s, "anti_windup": float(gd.anti_windup),
-        "anti_windup_rate": float(gd.anti_windup_rate), "dt": dt,
-        "X1": f.X1, "X2": f.X2, "X3": r.X3, "X4": r.X4, "phi": a.phi, "lam0": a.lam0,
-        "k_m": f.m1 / f.m2, "k_p": f.p1 / f.p2, "k_z": r.z1 / r.z2, "k_h": r.h1 / r.h2,
-        "delta_s": r.delta_s, "dead_zone": a.dead_zone,
-        "speed_floor": gains.allocation.speed_floor_m_s, "weight": model.rigid_body.weight_N,
+        "dt": dt, "k_m": f.m1 / f.m2, "k_p": f.p1 / f.p2, "k_z": r.z1 / r.z2,
+        "k_h": r.h1 / r.h2, "weight": model.rigid_body.weight_N,
         "x_g_max": model.x_g_max_m, "y_g_max": model.y_g_max_m,
         "servo_scale": servo[0], "servo_gain": servo[1], "servo_reach": servo[2],
-    }  # fmt: skip
-    if method == "method1":
+    })  # fmt: skip
+    if method == "method1":  # its exponents enter as 2 z - 1 (Method 2 declares its b_k1, b_k2)
         m1 = gains.method1
-        values.update(l_a=m1.l4, l_b=m1.l5, l_c=m1.l6, b_k1=2.0 * m1.z1 - 1.0,
-                      b_k2=2.0 * m1.z2 - 1.0, b_eps=m1.eps_s, b_l_s=m1.l_s,
-                      b_scale_by_mass=float(m1.scale_by_mass),
-                      b_boundary_layer=m1.boundary_layer)  # fmt: skip
-    elif method == "method2":
-        m2 = gains.method2
-        values.update(l_a=m2.l2, l_b=m2.l3, b_k1=m2.gamma1, b_k2=m2.q1, b_eps=m2.eps_s,
-                      b_l_s=m2.l_s, b_scale_by_mass=float(m2.scale_by_mass),
-                      b_boundary_layer=m2.boundary_layer)  # fmt: skip
-    elif method == "method3":
-        m3 = gains.method3
-        values.update(l_a=m3.l1, b_eps=m3.eps_s, b_l_s=m3.l_s,
-                      b_scale_by_mass=float(m3.scale_by_mass),
-                      b_boundary_layer=m3.boundary_layer)  # fmt: skip
+        values.update(b_k1=2.0 * m1.z1 - 1.0, b_k2=2.0 * m1.z2 - 1.0)
     elif method == "remus":
         rm = gains.remus
-        values.update(
-            rm_k_x=rm.k_x, rm_k_ix=rm.k_ix, rm_along_max=rm.along_max_m_s, rm_k_u=rm.k_u,
-            rm_k_iu=rm.k_iu, rm_lookahead=rm.lookahead_m, rm_k_y=rm.k_y, rm_k_psi=rm.k_psi,
-            rm_k_r=rm.k_r, rm_k_ipsi=rm.k_ipsi, rm_k_z=rm.k_z, rm_k_iz=rm.k_iz,
-            rm_k_theta=rm.k_theta, rm_k_q=rm.k_q, rm_k_itheta=rm.k_itheta, rm_k_phi=rm.k_phi,
-            rm_k_p=rm.k_p,
-        )  # fmt: skip
         bounds = {
             "along": integral_bound(rm.along_int_max_m_s, rm.k_ix),
             "surge": integral_bound(rm.surge_int_max_m_s2, rm.k_iu),

@@ -4,7 +4,6 @@ gains swapped into a running controller."""
 from __future__ import annotations
 
 import math
-import os
 from collections import Counter
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -211,7 +210,7 @@ def test_cross_check_holds_after_a_change_of_the_other_bound() -> None:
 def test_cross_check_errors_carry_the_fields_they_are_about(
     changes: dict[tuple[str, str], float], keys: tuple[tuple[str, str], ...], text: str
 ) -> None:
-    data = parameters._as_table(GAINS)
+    data = gains_module.gains_table(GAINS)
     for (section, name), value in changes.items():
         data[section][name] = value
     with pytest.raises(GainsError) as info:
@@ -249,34 +248,42 @@ def test_overlay_round_trips_through_load_gains(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["gains_params.toml"]  # no temp left
 
 
-def test_overlays_read_the_shipped_gains_once(monkeypatch: pytest.MonkeyPatch) -> None:
-    parameters.overlay_toml(GAINS)  # the shipped gains are read at most by the first overlay
+def test_overlays_never_read_a_gains_file(monkeypatch: pytest.MonkeyPatch) -> None:
     table = ParamTable(GAINS)
 
     def no_read(*_: Any) -> Gains:
-        raise AssertionError("overlay_toml re-read the shipped gains file")
+        raise AssertionError("overlay_toml read a gains file")
 
-    monkeypatch.setattr(parameters, "load_gains", no_read)
     monkeypatch.setattr(gains_module, "_read", no_read)
     for value in (2.0, 2.5, 3.0):  # as the node's PARAM_SET path does on each accepted change
         table.gains = table.set("FNT_X1_U", value)
         assert f"X1 = [{value!r}," in parameters.overlay_toml(table.gains)
 
 
-def test_an_overlay_is_a_diff_to_the_shipped_gains_as_they_are_now(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    shipped = tmp_path / "gains.toml"
-    text = gains_module.default_gains_path().read_text(encoding="utf-8")
-    shipped.write_text(text, encoding="utf-8")
-    monkeypatch.setattr(parameters, "default_gains_path", lambda: shipped)
-    monkeypatch.setattr(gains_module, "default_gains_path", lambda: shipped)
-    assert "[reaching]" not in parameters.overlay_toml(GAINS)
-    stat = shipped.stat()
-    shipped.write_text(text.replace("delta_s = 0.01 ", "delta_s = 0.02 ", 1), encoding="utf-8")
-    os.utime(shipped, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))  # an edit, later
-    assert load_gains().reaching.delta_s == 0.02
-    assert "[reaching]\ndelta_s = 0.01" in parameters.overlay_toml(GAINS)  # back to what runs
+def test_the_shipped_gains_are_the_declared_defaults_and_their_file_is_generated() -> None:
+    assert GAINS is gains_module.shipped_gains() and GAINS.source == gains_module.SHIPPED
+    for name, cls in SECTIONS.items():  # every field has its default on its declaration
+        assert getattr(GAINS, name) == cls()
+    path = gains_module.default_gains_path()
+    assert path.read_text(encoding="utf-8") == parameters.shipped_gains_toml(), (
+        "data/gains.toml is stale: run .venv/bin/python -m controller_service.parameters"
+    )
+    assert replace(load_gains(path), source=GAINS.source) == GAINS
+    assert '# printed as a second "X2" in Table 1' in path.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize(
+    ("declare", "text"),
+    [
+        (lambda: num(POS, key="K", text="k", hi=1.0, default=0.0), "must be positive"),
+        (lambda: num(POS, key="K", text="k", hi=1.0, default=2.0), "above its bound"),
+        (lambda: vec(3, POS, key="K", text="k", hi=1.0, default=(0.5, 0.5)), "list of 3"),
+        (lambda: flag(key="K", text="k", default=1), "true or false"),
+    ],
+)
+def test_a_default_is_checked_where_it_is_declared(declare: Any, text: str) -> None:
+    with pytest.raises(TypeError, match=text):
+        declare()
 
 
 def test_overlay_of_the_defaults_changes_nothing(tmp_path: Path) -> None:

@@ -13,8 +13,8 @@ import io
 import json
 import math
 import os
-import re
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -303,16 +303,14 @@ def test_an_edited_gains_file_changes_the_keys(tmp_path: Path) -> None:
 def test_editing_the_shipped_gains_changes_the_keys_of_an_overlay(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    shipped = tmp_path / "gains.toml"
-    text = gains_config.default_gains_path().read_text(encoding="utf-8")
-    shipped.write_text(text, encoding="utf-8")
-    monkeypatch.setattr(gains_config, "default_gains_path", lambda: shipped)
     (tmp_path / "tuned.toml").write_text((DATA / "tuned.toml").read_text(encoding="utf-8"),
                                          encoding="utf-8")  # fmt: skip
     spec = {"axes": {"gains": ["default", "tuned.toml"]}}
     before = sweep_from_dict(spec, source="s.toml", base=tmp_path).points
-    p1 = load_gains(shipped).fontsm.p1
-    shipped.write_text(re.sub(r"(?m)^p1 = .*$", f"p1 = {p1 + 2.0}", text), encoding="utf-8")
+    shipped = gains_config.shipped_gains()
+    p1 = shipped.fontsm.p1
+    edited = replace(shipped, fontsm=replace(shipped.fontsm, p1=p1 + 2.0))  # a new declaration
+    monkeypatch.setattr(gains_config, "shipped_gains", lambda: edited)
     assert load_gains(tmp_path / "tuned.toml").fontsm.p1 == p1 + 2.0  # the edit reaches it
     after = sweep_from_dict(spec, source="s.toml", base=tmp_path).points
     assert after[0].key != before[0].key

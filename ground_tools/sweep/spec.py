@@ -438,16 +438,16 @@ def _factor(v: Any, where: str, src: str) -> float:
 
 
 def _gains(value: Any, src: str, base: Path) -> tuple[str, str]:
-    from controller_service.gains import default_gains_path, load_gains
+    from controller_service.gains import load_gains
 
     if not isinstance(value, str):
         raise SpecError(f'{src}: axes.gains: each entry is a path or "default", got {value!r}')
-    path = default_gains_path() if value == "default" else (base / value).resolve()
+    path = None if value == "default" else (base / value).resolve()
     try:
         gains = load_gains(path)  # a bad file fails here, before any run
     except ValueError as exc:
         raise SpecError(f"{src}: axes.gains: {exc}") from None
-    # What runs, after an overlay's "extends": an edit of the shipped file changes it too.
+    # What runs, after an overlay's "extends": an edit of the shipped gains changes it too.
     resolved = {k: v for k, v in asdict(gains).items() if k != "source"}
     return ("default" if value == "default" else str(path)), _digest(resolved)
 
