@@ -19,6 +19,7 @@ import time
 from dataclasses import dataclass, field
 
 HOST = "127.0.0.1"
+_BUFFER_BYTES = 4 << 20
 
 
 @dataclass(frozen=True)
@@ -94,6 +95,9 @@ class LossyProxy:
         self._back.bind((HOST, 0))
         for sock in (self._front, self._back):
             sock.setblocking(False)
+            # A burst waits in the buffer while the relay thread is descheduled: the only
+            # losses are the ones asked for (the kernel caps this at net.core.rmem_max).
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, _BUFFER_BYTES)
         self.port = self._front.getsockname()[1]
         self.address = f"{HOST}:{self.port}"
         self.up = _Direction(up, random.Random(seed * 2 + 1))

@@ -30,7 +30,17 @@ def _relay(up: Impairment, n: int, seed: int = 0) -> tuple[list[int], LossyProxy
 
 
 def test_a_clean_proxy_relays_everything_in_order() -> None:
-    got, _ = _relay(Impairment(), 500)
+    server = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    server.bind((HOST, 0))
+    server.settimeout(scale(5.0))
+    client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    got: list[int] = []
+    with server, client, LossyProxy(server.getsockname()) as proxy:
+        for start in range(0, 500, 50):  # in bursts, each taken before the next is sent
+            for i in range(start, start + 50):
+                client.sendto(i.to_bytes(4, "big"), (HOST, proxy.port))
+            while len(got) < start + 50:
+                got.append(int.from_bytes(server.recvfrom(16)[0], "big"))
     assert got == list(range(500))
 
 
