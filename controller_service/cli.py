@@ -81,6 +81,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--recording-id", metavar="ID",
                    help="rerun recording id (to merge with the simulator's truth)")  # fmt: skip
+    p.add_argument("--signing-key", type=Path, metavar="FILE",
+                   help="sign the ground link with MAVLink 2 signing: FILE holds the 32-byte\n"
+                   "secret (head -c 32 /dev/urandom > FILE; chmod 600 FILE). Writes\n"
+                   "(commands, mission upload/clear/set-current, PARAM_SET) must then be\n"
+                   "signed with it; telemetry, parameter and mission reads stay open to any\n"
+                   "station. See the README, 'Exposing the ground port safely'.")  # fmt: skip
     p.add_argument("--flight-log", type=Path, metavar="FILE",
                    help="write t, eta, eta_d, nu, nu_c, tau, commands, sliding variables and\n"
                    "adaptive estimates here at the end (.npz or .csv)")  # fmt: skip
@@ -99,6 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     if abs(1000.0 / args.control_rate - round(1000.0 / args.control_rate)) > 1e-9:
         parser.error("--control-rate must give a whole number of milliseconds (time_boot_ms)")
     from auv_core.link.endpoint import parse_address
+    from auv_core.link.signing import load_key
     from auv_core.mission.planner import DEFAULT_HOME
     from auv_core.trajectories import scenario_reference
     from controller_service.controller import make_controller
@@ -108,6 +115,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         home = DEFAULT_HOME if args.home is None else _home(args.home)
+        signing_key = load_key(args.signing_key) if args.signing_key is not None else None
         gains = load_gains(args.gains)
         model = load_nominal_model(args.model)
         controller = make_controller(
@@ -128,6 +136,7 @@ def main(argv: list[str] | None = None) -> int:
                 rerun_hz=args.rerun_hz,
                 recording_id=args.recording_id,
                 sysid=args.sysid,
+                signing_key=signing_key,
             ),
             controller,
         )

@@ -23,6 +23,16 @@ COMMAND_ACK (controller_service/autopilot.py holds the modes); telemetry streams
 rates, each settable with SET_MESSAGE_INTERVAL or sent once with REQUEST_MESSAGE; STATUSTEXT
 for every event.
 
+Access on the ground link (auv_core/link/access.py): a message addressed to another system or
+component is ignored (and counted). With ``signing_key`` every frame the controller sends is
+signed, and a write (a command other than a request for a message, a mission upload, clear or
+set-current, a PARAM_SET) that is not signed with the key is refused: unsigned, wrongly
+signed, replayed and MAVLink 1 frames alike (auv_core/link/signing.py). The sender is answered
+(COMMAND_ACK DENIED, MISSION_ACK DENIED, or the unchanged PARAM_VALUE) and told why; reads
+stay open to every station. What a sender triggers beyond its one reply is rate-limited per
+sender: the STATUSTEXT its requests cause (``TEXT_PER_S``) and full parameter lists; the
+mission server limits the uploads it starts. The counts are printed at exit.
+
 The node keeps the loop, its sockets and pacing, the vehicle exchange and the routing; what it
 routes to lives beside it: commands in controller_service/commands.py, PARAM_SET in
 param_apply.py, the messages and their streams in streams.py, the stored mission in
@@ -35,6 +45,7 @@ import math
 import signal
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
@@ -43,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from auv_core.kinematics import FloatArray
+from auv_core.link.access import RateLimit, addressed_to, is_write
 from auv_core.link.codec import (
     CommandSample,
     StateSample,
@@ -54,20 +66,22 @@ from auv_core.link.codec import (
 )
 from auv_core.link.commands import (
     ACCEPTED,
+    DENIED,
     DO_SET_MISSION_CURRENT,
     GET_HOME_POSITION,
     REQUEST_MESSAGE,
     command_ack,
     parse_command,
 )
-from auv_core.link.endpoint import Address, Endpoint, Watchdog
+from auv_core.link.endpoint import Address, Endpoint, Watchdog, auth_of
 from auv_core.link.mission_server import (
     CurrentSet,
     MissionChange,
     MissionReplaced,
     MissionServer,
 )
-from auv_core.link.param_protocol import ParamServer
+from auv_core.link.param_protocol import ParamServer, param_id_of
+from auv_core.link.signing import Auth, LinkSigning, SigningKey
 from auv_core.mission.items import MissionItem, Refusal
 from auv_core.mission.path import MissionPath
 from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits
@@ -89,6 +103,8 @@ from controller_service.telemetry import BlockClock, actuator_limits, make_tap
 
 SYSID, COMPID = 1, 1
 GROUND_PEER_TIMEOUT_S = 10.0
+TEXT_PER_S, TEXT_BURST = 2.0, 10.0  # STATUSTEXT a ground peer's requests may cause
+LISTS_PER_S, LISTS_BURST = 0.2, 3.0  # full parameter lists a ground peer may ask for
 
 
 @dataclass(frozen=True)
@@ -107,13 +123,20 @@ class NodeConfig:
     rerun_hz: float = 20.0  # its rows per simulated second
     recording_id: str | None = None  # to merge with other recordings of the same run
     sysid: int = SYSID  # MAVLink system id: one per vehicle
+    signing_key: SigningKey | None = None  # sign the ground link; refuse unsigned writes
 
 
 class ControllerNode:
     def __init__(self, cfg: NodeConfig, controller: Any, log: Any = sys.stderr) -> None:
         self.cfg, self.log = cfg, log
         self.vehicle = Endpoint.connect(cfg.vehicle, sysid=cfg.sysid, compid=COMPID)
-        self.ground = Endpoint.listen(cfg.ground, sysid=cfg.sysid, compid=COMPID)
+        signing = LinkSigning(cfg.signing_key) if cfg.signing_key is not None else None
+        self.ground = Endpoint.listen(cfg.ground, sysid=cfg.sysid, compid=COMPID,
+                                      signing=signing)  # fmt: skip
+        self.refused: Counter[str] = Counter()  # ground messages refused or ignored, by reason
+        self._texts = RateLimit[Address](per_s=TEXT_PER_S, burst=TEXT_BURST)
+        self._lists = RateLimit[Address](per_s=LISTS_PER_S, burst=LISTS_BURST)
+        self._trigger: Address | None = None  # the ground peer whose message is being handled
         self.watchdog = Watchdog(cfg.link_timeout_s)
         self.stop = False
         self._pending: dict[int, dict[str, Any]] = {}
@@ -162,14 +185,25 @@ class ControllerNode:
         """The mission server's check of an upload, against the limits of now."""
         return upload_refusal(items, home=self.cfg.home, limits=self.limits)
 
-    def say(self, text: str, severity: int = 6) -> None:
+    def say(self, text: str, severity: int = 6, *, to: Address | None = None) -> None:
+        """Report an event: the log, the tap, and STATUSTEXT to every ground peer (or ``to``).
+
+        What a ground peer's message causes is rate-limited per that peer (TEXT_PER_S)."""
+        cause = to or self._trigger
+        if cause is not None:
+            if not self._texts.allow(cause, time.monotonic()):
+                return
+            suppressed = self._texts.take_refused(cause)
+            if suppressed:
+                print(f"auv-controller: {suppressed} reports caused by {cause[0]}:{cause[1]} "
+                      "were not sent (rate limit)", file=self.log, flush=True)  # fmt: skip
         print(f"auv-controller: {text}", file=self.log, flush=True)
         if self.tap.enabled:
             t = self._latest.t_ms / 1000.0 if self._latest is not None else 0.0
             level = "ERROR" if severity <= 3 else "WARN" if severity == 4 else "INFO"
             self.tap.event(self.controller.method, t, text, level)
         self._text_id = self._text_id % 65535 + 1
-        self.ground.send_many(statustext_chunks(text, severity, self._text_id))
+        self.ground.send_many(statustext_chunks(text, severity, self._text_id), to=to)
 
     def _signal(self, signum: int, frame: FrameType | None) -> None:
         del frame
@@ -202,9 +236,10 @@ class ControllerNode:
 
     def _loop(self) -> None:
         g = self.ground.local_address
+        signed = " (signed: writes need the key)" if self.ground.signing is not None else ""
         print(
             f"auv-controller: vehicle link to {self.cfg.vehicle[0]}:{self.cfg.vehicle[1]}, "
-            f"ground link on {g[0]}:{g[1]}, {'armed' if self.armed else 'disarmed'}",
+            f"ground link on {g[0]}:{g[1]}{signed}, {'armed' if self.armed else 'disarmed'}",
             file=self.log,
             flush=True,
         )
@@ -243,6 +278,42 @@ class ControllerNode:
 
     # -- ground link ----------------------------------------------------------------------------
     def _ground_message(self, msg: Any, addr: Address) -> None:
+        """Route one ground message, once it is for us and, if it writes, allowed to."""
+        if not addressed_to(msg, self.cfg.sysid, COMPID):
+            self.refused["addressed to another system or component"] += 1
+            return
+        auth = auth_of(msg)
+        if is_write(msg) and auth is not None and auth is not Auth.SIGNED:
+            self._refuse_write(msg, addr, auth.value)
+            return
+        if msg.get_type() == "PARAM_REQUEST_LIST" and not self._lists.allow(addr, time.monotonic()):
+            self.refused["parameter lists over the rate limit"] += 1
+            return
+        self._events()  # what happened before this message is not its sender's doing
+        self._trigger = addr
+        try:
+            self._dispatch(msg, addr)
+        finally:
+            self._trigger = None
+
+    def _refuse_write(self, msg: Any, addr: Address, why: str) -> None:
+        """Answer a write that signing refuses, to its sender only, and count it."""
+        kind = msg.get_type()
+        self.refused[f"{why} writes"] += 1
+        req = parse_command(msg)
+        if req is not None:
+            self.ground.send(command_ack(req, DENIED), to=addr)
+        elif kind == "PARAM_SET":
+            for out, peer in self.param_server.unchanged(msg, addr):
+                self.ground.send(out, to=peer)
+        else:
+            for out, peer in self.missions.refuse(msg, addr):
+                self.ground.send(out, to=peer)
+        what = f"{kind} {param_id_of(msg)}" if kind == "PARAM_SET" else kind
+        self.say(f"{what} refused: {why}; this vehicle takes only writes signed with its key",
+                 4, to=addr)  # fmt: skip
+
+    def _dispatch(self, msg: Any, addr: Address) -> None:
         req = parse_command(msg)
         if req is not None:
             result = command_result(req, autopilot=self.autopilot, streams=self.streams,
@@ -398,6 +469,13 @@ class ControllerNode:
         return due if due > now else None
 
     def _finish(self) -> None:
+        refused = dict(self.refused)
+        if self._texts.total_refused:
+            refused["reports not sent (rate limit)"] = self._texts.total_refused
+        if refused:
+            what = ", ".join(f"{n} {why}" for why, n in sorted(refused.items()))
+            print(f"auv-controller: ground link refused or ignored: {what}", file=self.log,
+                  flush=True)  # fmt: skip
         if self.tap.enabled:
             self._send_block()
             self.tap.close()

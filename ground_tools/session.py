@@ -14,6 +14,7 @@ from typing import Any
 from auv_core.link.codec import TextAssembler, heartbeat
 from auv_core.link.commands import RESULT_NAMES, command_long
 from auv_core.link.endpoint import Endpoint, open_connection
+from auv_core.link.signing import LinkSigning
 from auv_core.mission.items import DEG_E7
 
 GROUND_SYSID, GROUND_COMPID = 255, 190  # a ground control station's ids
@@ -29,9 +30,13 @@ class LinkError(RuntimeError):
 
 
 class Session:
-    def __init__(self, connect: str) -> None:
+    """``signing``: sign everything sent (auv_core/link/signing.py), for a controller that
+    takes only signed writes."""
+
+    def __init__(self, connect: str, signing: LinkSigning | None = None) -> None:
         self.connect = connect
-        self.ep: Endpoint = open_connection(connect, sysid=GROUND_SYSID, compid=GROUND_COMPID)
+        self.ep: Endpoint = open_connection(connect, sysid=GROUND_SYSID, compid=GROUND_COMPID,
+                                            signing=signing)  # fmt: skip
         self.latest: dict[str, Any] = {}
         self.texts: list[str] = []
         self._hello = 0.0

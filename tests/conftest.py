@@ -330,6 +330,22 @@ def auv_ground(
                        while_running=while_running)  # fmt: skip
 
 
+# -- missions as the wire carries them ---------------------------------------------------------
+def as_sent(items: Sequence[Any]) -> list[Any]:
+    """Mission items as a vehicle stores them: packed into MISSION_ITEM_INT and parsed back
+    (params and z become float32), to compare with a download (by repr: NaN is not NaN)."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from auv_core.link.codec import decode_mission_item, encode_mission_item
+
+    mav = mavlink.MAVLink(None)
+    out = []
+    for item in items:
+        (msg,) = mavlink.MAVLink(None).parse_buffer(encode_mission_item(item, (1, 1)).pack(mav))
+        out.append(decode_mission_item(msg))
+    return out
+
+
 # -- a ground station that keeps everything ----------------------------------------------------
 class RecordingSession(Session):
     """A ground station's session that also keeps every message it receives, in order."""

@@ -4,6 +4,10 @@ An endpoint either listens on a known address (the simulator's vehicle port, the
 ground port) and replies to every peer it has heard, or talks to one known peer from an
 ephemeral port. ``poll`` reads whatever has arrived, parses it and returns every message with
 its sender: nothing is filtered by type, so nothing is dropped (DESIGN.md §4).
+
+With a :class:`~auv_core.link.signing.LinkSigning`, every frame sent is signed with the link's
+key and every frame received is checked; the verdict travels with the message (:func:`auth_of`)
+and the receiver decides what an unsigned one may do (controller_service/node.py: read only).
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+from auv_core.link.signing import Auth, LinkSigning
 
 Address = tuple[str, int]
 _MAX_DATAGRAM = 65535
@@ -30,7 +35,9 @@ def parse_address(text: str) -> Address:
     return host, int(port)
 
 
-def open_connection(text: str, *, sysid: int, compid: int) -> Endpoint:
+def open_connection(
+    text: str, *, sysid: int, compid: int, signing: LinkSigning | None = None
+) -> Endpoint:
     """An endpoint for a ground tool's ``--connect``.
 
     ``HOST:PORT`` and pymavlink's ``udpout:HOST:PORT`` send to a vehicle that listens there
@@ -42,11 +49,16 @@ def open_connection(text: str, *, sysid: int, compid: int) -> Endpoint:
     if sep and scheme in ("udpout", "udpin", "udp"):
         address = parse_address(rest)
         if scheme == "udpout":
-            return Endpoint.connect(address, sysid=sysid, compid=compid)
-        return Endpoint.listen(address, sysid=sysid, compid=compid)
+            return Endpoint.connect(address, sysid=sysid, compid=compid, signing=signing)
+        return Endpoint.listen(address, sysid=sysid, compid=compid, signing=signing)
     if sep and scheme in ("tcp", "tcpin", "serial", "com"):
         raise ValueError(f"{text!r}: only UDP links are supported (HOST:PORT, udpout:, udpin:)")
-    return Endpoint.connect(parse_address(text), sysid=sysid, compid=compid)
+    return Endpoint.connect(parse_address(text), sysid=sysid, compid=compid, signing=signing)
+
+
+def auth_of(msg: mavlink.MAVLink_message) -> Auth | None:
+    """The signing verdict of a received message; None when its endpoint does not sign."""
+    return getattr(msg, "link_auth", None)
 
 
 @dataclass
@@ -68,26 +80,31 @@ class Endpoint:
     peers: dict[Address, Peer] = field(default_factory=dict)
     received: int = 0
     bad_packets: int = 0
+    signing: LinkSigning | None = None
 
     def __post_init__(self) -> None:
         self._mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
         self._parsers: dict[Address, mavlink.MAVLink] = {}
 
     @classmethod
-    def listen(cls, address: Address, *, sysid: int, compid: int) -> Endpoint:
+    def listen(
+        cls, address: Address, *, sysid: int, compid: int, signing: LinkSigning | None = None
+    ) -> Endpoint:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(address)
         sock.setblocking(False)
-        return cls(sysid=sysid, compid=compid, sock=sock)
+        return cls(sysid=sysid, compid=compid, sock=sock, signing=signing)
 
     @classmethod
-    def connect(cls, address: Address, *, sysid: int, compid: int) -> Endpoint:
+    def connect(
+        cls, address: Address, *, sysid: int, compid: int, signing: LinkSigning | None = None
+    ) -> Endpoint:
         sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         sock.bind(("127.0.0.1" if address[0] in ("127.0.0.1", "localhost") else "", 0))
         # Connected: the kernel drops datagrams from anyone but the peer.
         sock.connect(address)
         sock.setblocking(False)
-        return cls(sysid=sysid, compid=compid, sock=sock, target=address)
+        return cls(sysid=sysid, compid=compid, sock=sock, target=address, signing=signing)
 
     @property
     def local_address(self) -> Address:
@@ -98,6 +115,13 @@ class Endpoint:
         self.sock.close()
 
     def pack(self, msg: mavlink.MAVLink_message) -> bytes:
+        if self.signing is not None:
+            # pymavlink writes the signature; the key, link id and timestamp are ours.
+            mav_signing = self._mav.signing
+            mav_signing.secret_key = self.signing.key.secret
+            mav_signing.sign_outgoing = True
+            mav_signing.link_id = self.signing.link_id
+            mav_signing.timestamp = self.signing.next_timestamp()
         return bytes(msg.pack(self._mav))
 
     def send(self, msg: mavlink.MAVLink_message, to: Address | None = None) -> None:
@@ -159,6 +183,8 @@ class Endpoint:
                     self.bad_packets += 1
                     continue
                 self.received += 1
+                if self.signing is not None:
+                    msg.link_auth = self.signing.check_message(msg)
                 peer = self.peers.get(addr)
                 if peer is None:
                     peer = self.peers[addr] = Peer(addr, now, msg.get_srcSystem(),

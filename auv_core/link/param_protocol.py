@@ -35,6 +35,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+from auv_core.link.access import addressed_to
 
 REAL32 = int(mavlink.MAV_PARAM_TYPE_REAL32)
 INT32 = int(mavlink.MAV_PARAM_TYPE_INT32)
@@ -110,10 +111,13 @@ class ParamServer:
         )
 
     def _for_us(self, msg: Any) -> bool:
-        return int(msg.target_system) in (0, self.sysid) and int(msg.target_component) in (
-            0,
-            self.compid,
-        )
+        return addressed_to(msg, self.sysid, self.compid)
+
+    def unchanged(self, msg: Any, peer: Any) -> Out:
+        """The answer to a PARAM_SET its receiver will not take (e.g. unsigned): the value it
+        keeps, to the requester only (nothing for an unknown parameter)."""
+        found = self._index.get(param_id_of(msg))
+        return [] if found is None else [(self.param_value(found), peer)]
 
     def handle(self, msg: Any, peer: Any) -> Out:
         """React to one ground message; return the replies, each with its peer."""

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ground_tools.commands import CONNECT_HELP, DEFAULT_CONNECT
+from ground_tools.commands import add_link_options, signing_of
 
 
 def register(sub: Any) -> None:
@@ -42,8 +42,11 @@ def register(sub: Any) -> None:
                 help="write it: .waypoints, .toml or .plan (default: print it)",
             )
         if name != "show":
-            a.add_argument("--connect", default=DEFAULT_CONNECT, metavar="ADDRESS",
-                           help=CONNECT_HELP)  # fmt: skip
+            add_link_options(a)
+            a.add_argument("--timeout", type=float, default=60.0, metavar="SECONDS",
+                           help="give up after this long, whatever the link does\n"
+                           "(default 60); a failed upload leaves the mission as it was",
+                           )  # fmt: skip
         a.set_defaults(func=_cmd_mission)
 
 
@@ -54,6 +57,7 @@ def _cmd_mission(args: argparse.Namespace) -> int:
     from auv_core.mission.planner import mission_limits
     from auv_core.vehicle import load_vehicle_params
     from controller_service.gains import load_gains
+    from ground_tools.session import GROUND_COMPID, GROUND_SYSID
 
     # The vehicle file's limits and the default GDN_UMAX: what the controller plans with unless
     # it was started with other gains.
@@ -62,20 +66,23 @@ def _cmd_mission(args: argparse.Namespace) -> int:
         print(describe_mission(read_mission(args.file), limits=limits))
         return 0
     items = read_mission(args.file) if args.action == "upload" else []
-    ep = open_connection(args.connect, sysid=255, compid=190)
+    if not args.timeout > 0.0:
+        raise ValueError(f"--timeout must be a number of seconds > 0, got {args.timeout}")
+    ep = open_connection(args.connect, sysid=GROUND_SYSID, compid=GROUND_COMPID,
+                         signing=signing_of(args))  # fmt: skip
     try:
         if args.action == "upload":
-            upload(ep, items)
+            upload(ep, items, timeout_s=args.timeout)
             print(f"uploaded {len(items)} items to {args.connect}")
         elif args.action == "download":
-            got = download(ep)
+            got = download(ep, timeout_s=args.timeout)
             if args.output is not None:
                 write_mission(args.output, got)
                 print(f"wrote {len(got)} items to {args.output}")
             else:
                 print(describe_mission(got, limits=limits))
         else:
-            clear(ep)
+            clear(ep, timeout_s=args.timeout)
             print(f"cleared the mission on {args.connect}")
     except MissionTransferError as exc:
         print(f"auv-ground: error: {exc}", file=sys.stderr)

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ground_tools.commands import CONNECT_HELP, DEFAULT_CONNECT
+from ground_tools.commands import add_link_options, signing_of
 
 
 def register(sub: Any) -> None:
@@ -33,7 +33,7 @@ def register(sub: Any) -> None:
             a.add_argument("value", type=float, metavar="VALUE")
         if name == "save":
             a.add_argument("file", type=Path, metavar="FILE.toml")
-        a.add_argument("--connect", default=DEFAULT_CONNECT, metavar="ADDRESS", help=CONNECT_HELP)
+        add_link_options(a)
         a.add_argument("--timeout", type=float, default=10.0, help="seconds (default 10)")
         a.set_defaults(func=_cmd_param)
 
@@ -45,7 +45,7 @@ def _cmd_param(args: argparse.Namespace) -> int:
     from ground_tools.session import Session
 
     specs = {p.id: p for p in PARAMS}
-    with Session(args.connect) as link:
+    with Session(args.connect, signing_of(args)) as link:
         try:
             pid = (getattr(args, "id", None) or "").upper()
             if args.action == "get":

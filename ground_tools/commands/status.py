@@ -7,7 +7,7 @@ import sys
 import time
 from typing import Any
 
-from ground_tools.commands import CONNECT_HELP, DEFAULT_CONNECT
+from ground_tools.commands import add_link_options, signing_of
 
 
 def register(sub: Any) -> None:
@@ -18,7 +18,7 @@ def register(sub: Any) -> None:
         "own. Exit 0 when it answers, 1 when it does not within --timeout.",
         formatter_class=argparse.RawTextHelpFormatter,
     )
-    png.add_argument("--connect", default=DEFAULT_CONNECT, metavar="ADDRESS", help=CONNECT_HELP)
+    add_link_options(png)
     png.add_argument("--timeout", type=float, default=3.0, help="seconds (default 3)")
     png.set_defaults(func=_cmd_ping)
 
@@ -31,7 +31,7 @@ def register(sub: Any) -> None:
         formatter_class=argparse.RawTextHelpFormatter,
     )
     st.add_argument("--once", action="store_true", help="print one table and exit")
-    st.add_argument("--connect", default=DEFAULT_CONNECT, metavar="ADDRESS", help=CONNECT_HELP)
+    add_link_options(st)
     st.add_argument("--timeout", type=float, default=5.0,
                     help="seconds to wait for the first HEARTBEAT")  # fmt: skip
     st.set_defaults(func=_cmd_status)
@@ -53,7 +53,7 @@ def _cmd_ping(args: argparse.Namespace) -> int:
     """Is a process alive? It answers our HEARTBEAT with its own (container health checks)."""
     from ground_tools.session import Session
 
-    with Session(args.connect) as link:
+    with Session(args.connect, signing_of(args)) as link:
         if not _heard(link, args.timeout):
             return 1
         hb = link.latest["HEARTBEAT"]
@@ -64,7 +64,7 @@ def _cmd_ping(args: argparse.Namespace) -> int:
 def _cmd_status(args: argparse.Namespace) -> int:
     from ground_tools.session import Session, status_fields
 
-    with Session(args.connect) as link:
+    with Session(args.connect, signing_of(args)) as link:
         if not _heard(link, args.timeout):
             return 1
         if args.once:

@@ -7,7 +7,7 @@ import argparse
 import sys
 from typing import Any
 
-from ground_tools.commands import CONNECT_HELP, DEFAULT_CONNECT
+from ground_tools.commands import add_link_options, signing_of
 
 VEHICLE_COMMANDS = (
     ("arm", "arm the vehicle (COMPONENT_ARM_DISARM)"),
@@ -26,7 +26,7 @@ def register(sub: Any) -> None:
             a.add_argument("--item", type=int, default=0, help="first mission item (default 0)")
         if name == "mode":
             a.add_argument("name", choices=("manual", "stop", "hold", "mission"))
-        a.add_argument("--connect", default=DEFAULT_CONNECT, metavar="ADDRESS", help=CONNECT_HELP)
+        add_link_options(a)
         a.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the ACK")
         a.set_defaults(func=_cmd_vehicle_command)
 
@@ -44,7 +44,7 @@ def _cmd_vehicle_command(args: argparse.Namespace) -> int:
         cmd, params = MISSION_START, (float(args.item), 0.0)
     else:
         cmd, params = DO_SET_MODE, (float(CUSTOM_MODE_ENABLED), float(MODES[args.name]))
-    with Session(args.connect) as link:
+    with Session(args.connect, signing_of(args)) as link:
         try:
             result = link.command(cmd, *params, timeout=args.timeout)
         except LinkError as exc:
