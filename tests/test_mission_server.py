@@ -214,3 +214,77 @@ def test_speed_minus_one_keeps_the_speed_and_a_loiter_needs_a_position() -> None
     assert validate(keep) == mavlink.MAV_MISSION_ACCEPTED
     loiter = MissionItem(2, 1, 19, 0, 1, 30.0, 0.0, 0.0, 0.0, 0, 0, float("nan"))
     assert validate(loiter) == mavlink.MAV_MISSION_INVALID_PARAM7
+
+
+# -- issue 14: a shared, lossy link ------------------------------------------------------------
+OTHER_PEER = ("127.0.0.1", 14666)
+
+
+def _count(n: int) -> object:
+    return mavlink.MAVLink_mission_count_message(1, 1, n, 0)
+
+
+def test_a_resent_count_keeps_what_is_staged_and_asks_for_what_is_missing() -> None:
+    s = MissionServer()
+    s.handle(_from(GCS, _count(3)), PEER, 0.0)
+    s.handle(_from(GCS, _wp(0, 0, 0, 1)), PEER, 0.1)
+    ((req, peer),) = s.handle(_from(GCS, _count(3)), PEER, 0.2).out
+    assert req.seq == 1 and peer == PEER and len(s.upload.items) == 1  # type: ignore[union-attr]
+    ((req, _),) = s.handle(_from(GCS, _count(2)), PEER, 0.3).out  # another size: a new upload
+    assert req.seq == 0 and s.upload is not None and s.upload.count == 2
+
+
+def test_one_upload_at_a_time_and_a_stalled_one_gives_way() -> None:
+    s = MissionServer(item_timeout_s=1.5)
+    s.handle(_from(GCS, _count(2)), PEER, 0.0)
+    s.handle(_from(GCS, _wp(0, 0, 0, 1)), PEER, 0.1)
+    ((busy, peer),) = s.handle(_from(OTHER, _count(5)), OTHER_PEER, 0.5).out
+    assert busy.type == mavlink.MAV_MISSION_ERROR and peer == OTHER_PEER
+    assert (busy.target_system, busy.target_component) == OTHER
+    assert s.upload is not None and s.upload.peer == PEER  # the operator's goes on
+    # The same ids from another address are another peer too.
+    ((busy, _),) = s.handle(_from(GCS, _count(5)), OTHER_PEER, 0.6).out
+    assert busy.type == mavlink.MAV_MISSION_ERROR
+    # No item for item_timeout_s: the stalled upload gives way.
+    ((req, peer),) = s.handle(_from(OTHER, _count(5)), OTHER_PEER, 1.7).out
+    assert req.seq == 0 and peer == OTHER_PEER and s.upload.count == 5
+
+
+def test_uploads_started_are_rate_limited_per_peer() -> None:
+    s = MissionServer(starts_per_s=0.5, starts_burst=2.0)
+    assert s.handle(_from(GCS, _count(1)), PEER, 0.0).out[0][0].get_type() == "MISSION_REQUEST_INT"
+    assert s.handle(_from(GCS, _count(2)), PEER, 0.1).out[0][0].seq == 0
+    ((ack, _),) = s.handle(_from(GCS, _count(3)), PEER, 0.2).out
+    assert ack.type == mavlink.MAV_MISSION_ERROR and s.upload.count == 2  # type: ignore[union-attr]
+    assert s.handle(_from(GCS, _count(3)), PEER, 2.5).out[0][0].seq == 0  # a token back
+
+
+def test_the_owner_cancels_and_a_strangers_clear_does_not() -> None:
+    s = MissionServer()
+    s.handle(_from(GCS, _count(2)), PEER, 0.0)
+    clear = mavlink.MAVLink_mission_clear_all_message(1, 1, 0)
+    s.handle(_from(OTHER, clear), OTHER_PEER, 0.1)
+    assert s.upload is not None  # not the stranger's to end
+    cancel = mavlink.MAVLink_mission_ack_message(1, 1, mavlink.MAV_MISSION_OPERATION_CANCELLED, 0)
+    s.handle(_from(OTHER, cancel), OTHER_PEER, 0.2)
+    assert s.upload is not None
+    assert s.handle(_from(GCS, cancel), PEER, 0.3) == ([], ())
+    assert s.upload is None
+
+
+def test_a_lost_final_ack_is_answered_again_and_only_to_its_uploader() -> None:
+    s = MissionServer()
+    replies = _upload(s, [_wp(0, 0, 0, 1), _wp(1, 1, 1, 2)])
+    assert replies[-1][0].type == mavlink.MAV_MISSION_ACCEPTED
+    ((again, peer),) = s.handle(_from(GCS, _wp(1, 1, 1, 2)), PEER, 1.0).out
+    assert again.type == mavlink.MAV_MISSION_ACCEPTED and peer == PEER
+    assert s.handle(_from(OTHER, _wp(1, 1, 1, 2)), OTHER_PEER, 1.1) == ([], ())
+
+
+def test_a_duplicate_item_re_requests_the_expected_one_at_most_every_tenth_timeout() -> None:
+    s = MissionServer(item_timeout_s=1.5)
+    s.handle(_from(GCS, _count(3)), PEER, 0.0)
+    s.handle(_from(GCS, _wp(0, 0, 0, 1)), PEER, 1.0)  # item 1 requested at 1.0
+    assert s.handle(_from(GCS, _wp(0, 0, 0, 1)), PEER, 1.1).out == []
+    ((req, _),) = s.handle(_from(GCS, _wp(0, 0, 0, 1)), PEER, 1.2).out
+    assert req.seq == 1

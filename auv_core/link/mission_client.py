@@ -7,7 +7,8 @@ nothing extends; past it :class:`MissionTransferError` says how far it got.
   only until the vehicle's first request arrives; after that the client never sends it again
   (a new count would be a new upload). A vehicle busy with another station's upload answers
   the count MAV_MISSION_ERROR: the count is offered again until it is taken or the deadline
-  passes. When nothing comes back for ``RESEND_S`` it resends the
+  passes. When nothing comes back for a while (:class:`Patience`: four round trips as
+  measured on this link, within ``RESEND_MIN_S`` and ``RESEND_S``) it resends the
   item it sent last, which the vehicle takes if it was lost, or answers with a request for the
   next one (or, after the last item, with its ACK again) if the reply was lost. Uploads are
   atomic on the vehicle, so a failed one leaves its mission as it was; the client says so, and
@@ -33,6 +34,7 @@ from auv_core.mission.items import MissionItem
 
 VEHICLE = (0, 0)  # broadcast: a connected endpoint reaches one vehicle, whatever its id
 RESEND_S = 0.5  # a transfer that hears nothing for this long sends its last message again
+RESEND_MIN_S = 0.15  # an upload on a fast link resends sooner, but never sooner than this
 QUIET_S = 0.3  # a download that hears nothing for this long re-requests what is missing
 BATCH = 10  # items requested per datagram in a download
 _RESULT_NAMES = {v: k for k, v in vars(mavlink).items() if k.startswith("MAV_MISSION_") and
@@ -56,6 +58,25 @@ def _for_me(ep: Endpoint, msg: Any) -> bool:
     ) == int(mavlink.MAV_MISSION_TYPE_MISSION)
 
 
+class Patience:
+    """How long an upload waits for an answer before it resends: four round trips, from a
+    smoothed estimate of the time between an item sent and the next request, clamped to
+    [RESEND_MIN_S, RESEND_S] (a lost round trip costs little on a fast link, and a slow radio
+    is not flooded with resends)."""
+
+    def __init__(self) -> None:
+        self.rtt_s: float | None = None
+
+    def heard(self, round_trip_s: float) -> None:
+        self.rtt_s = round_trip_s if self.rtt_s is None else 0.8 * self.rtt_s + 0.2 * round_trip_s
+
+    @property
+    def wait_s(self) -> float:
+        if self.rtt_s is None:
+            return RESEND_S
+        return min(RESEND_S, max(RESEND_MIN_S, 4.0 * self.rtt_s))
+
+
 def upload(ep: Endpoint, items: Sequence[MissionItem], *, timeout_s: float = 60.0) -> None:
     """Send ``items`` (seq 0..n-1) to the vehicle; raise unless it answers ACCEPTED."""
     n = len(items)
@@ -63,7 +84,8 @@ def upload(ep: Endpoint, items: Sequence[MissionItem], *, timeout_s: float = 60.
     ep.send(last)
     start = sent_at = time.monotonic()
     asked = 0  # items the vehicle has asked for so far (the highest seq + 1)
-    busy = False
+    busy = resent = False
+    patience = Patience()
     while (now := time.monotonic()) < start + timeout_s:
         for msg, _ in ep.poll(min(0.05, max(0.0, start + timeout_s - now))):
             kind = msg.get_type()
@@ -71,9 +93,12 @@ def upload(ep: Endpoint, items: Sequence[MissionItem], *, timeout_s: float = 60.
                 seq = int(msg.seq)
                 if not 0 <= seq < n:
                     raise MissionTransferError(f"the vehicle asked for item {seq} of {n}")
+                now = time.monotonic()
+                if seq == asked and not resent:
+                    patience.heard(now - sent_at)  # a clean round trip: no resend in between
                 last = encode_mission_item(items[seq], VEHICLE)
                 ep.send(last)
-                sent_at, asked = time.monotonic(), max(asked, seq + 1)
+                sent_at, asked, resent = now, max(asked, seq + 1), False
             elif kind == "MISSION_ACK" and _for_me(ep, msg):
                 result = int(msg.type)
                 if result == _ACCEPTED:
@@ -82,9 +107,9 @@ def upload(ep: Endpoint, items: Sequence[MissionItem], *, timeout_s: float = 60.
                     raise MissionTransferError(f"upload refused: {result_name(result)} "
                                                "(the vehicle's STATUSTEXT says why)")  # fmt: skip
                 busy = True  # another station's upload runs: offer the count again
-        if time.monotonic() - sent_at > RESEND_S:
+        if time.monotonic() - sent_at > patience.wait_s:
             ep.send(last)  # the count until the vehicle asks, then the item sent last
-            sent_at = time.monotonic()
+            sent_at, resent = time.monotonic(), True
     ep.send(mavlink.MAVLink_mission_ack_message(
         *VEHICLE, int(mavlink.MAV_MISSION_OPERATION_CANCELLED), 0))  # fmt: skip
     if asked:

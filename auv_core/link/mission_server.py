@@ -23,7 +23,7 @@ refuses names the item and the field at fault (:class:`Refusal`); the upload is 
 with that field's MAV_MISSION_INVALID_PARAMn and the reason goes to ``events``. An item that
 arrives out of order is dropped and the expected one requested again; a duplicate of the
 previous item is tolerated, and re-requests the expected one if the last request is older
-than ``item_timeout_s / 5`` (the ground resends what it sent last when it hears nothing: the
+than ``item_timeout_s / 10`` (the ground resends what it sent last when it hears nothing: the
 request may be what was lost). Replies are addressed to the requester's own system and
 component ids.
 
@@ -290,7 +290,7 @@ class MissionServer:
         expected = len(up.items)
         if seq != expected:
             # A duplicate of the last item is tolerated; anything else is out of order.
-            gap = self.item_timeout_s / 5.0 if seq == expected - 1 else 0.0
+            gap = self.item_timeout_s / 10.0 if seq == expected - 1 else 0.0
             return Handled(self._rerequest(up, now, min_gap_s=gap))
         item = decode_mission_item_float(msg) if float_item else decode_mission_item(msg)
         result = validate(item)
