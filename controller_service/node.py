@@ -28,10 +28,12 @@ component is ignored (and counted). With ``signing_key`` every frame the control
 signed, and a write (a command other than a request for a message, a mission upload, clear or
 set-current, a PARAM_SET) that is not signed with the key is refused: unsigned, wrongly
 signed, replayed and MAVLink 1 frames alike (auv_core/link/signing.py). The sender is answered
-(COMMAND_ACK DENIED, MISSION_ACK DENIED, or the unchanged PARAM_VALUE) and told why; reads
-stay open to every station. What a sender triggers beyond its one reply is rate-limited per
-sender: the STATUSTEXT its requests cause (``TEXT_PER_S``) and full parameter lists; the
-mission server limits the uploads it starts. The counts are printed at exit.
+(COMMAND_ACK DENIED, MISSION_ACK DENIED, or the unchanged PARAM_VALUE) and told why, except
+for a replay, which is dropped unanswered (it may be the link's own late copy of a frame that
+was answered); reads stay open to every station. What a sender triggers beyond its one
+reply is rate-limited per sender: the STATUSTEXT its requests cause (``TEXT_PER_S``) and full
+parameter lists; the mission server limits the uploads it starts. The counts are printed at
+exit.
 
 The node keeps the loop, its sockets and pacing, the vehicle exchange and the routing; what it
 routes to lives beside it: commands in controller_service/commands.py, PARAM_SET in
@@ -104,7 +106,7 @@ from controller_service.telemetry import BlockClock, actuator_limits, make_tap
 SYSID, COMPID = 1, 1
 GROUND_PEER_TIMEOUT_S = 10.0
 TEXT_PER_S, TEXT_BURST = 2.0, 10.0  # STATUSTEXT a ground peer's requests may cause
-LISTS_PER_S, LISTS_BURST = 0.2, 3.0  # full parameter lists a ground peer may ask for
+LISTS_PER_S, LISTS_BURST = 1.0, 5.0  # full parameter lists a ground peer may ask for
 
 
 @dataclass(frozen=True)
@@ -284,6 +286,11 @@ class ControllerNode:
             return
         auth = auth_of(msg)
         if is_write(msg) and auth is not None and auth is not Auth.SIGNED:
+            if auth is Auth.REPLAYED:
+                # An attack or the link's own duplicate or late copy: the station that signed
+                # it has its answer already, so this one gets none.
+                self.refused["replayed writes (not answered)"] += 1
+                return
             self._refuse_write(msg, addr, auth.value)
             return
         if msg.get_type() == "PARAM_REQUEST_LIST" and not self._lists.allow(addr, time.monotonic()):

@@ -84,16 +84,6 @@ def _acks(ep: Endpoint, command: int, n: int = 1) -> list[int]:
     return results
 
 
-def _raw_ack(sock: socket.socket, command: int) -> int:
-    """The result of the next COMMAND_ACK for ``command`` on a bare socket."""
-    parser = mavlink.MAVLink(None)
-    sock.settimeout(scale(20.0))
-    while True:
-        for msg in parser.parse_buffer(sock.recv(65535)) or []:
-            if msg.get_type() == "COMMAND_ACK" and msg.command == command:
-                return int(msg.result)
-
-
 def _barrier(ep: Endpoint) -> list[Any]:
     """Send a request that is answered and return what came before its answer (module doc).
     It is resent each second: a datagram that met a full receive buffer is lost."""
@@ -257,6 +247,7 @@ def test_wrong_key_replay_mavlink1_and_a_forged_future_stamp_are_refused_without
     forger = _endpoint(ctl.address, signing=LinkSigning(SigningKey(os.urandom(32))))
     raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     raw.bind((HOST, 0))
+    raw.setblocking(False)
     try:
         forger.send(command_long(ARM, 1.0))
         assert _acks(forger, ARM) == [mavlink.MAV_RESULT_DENIED]  # wrongly signed
@@ -264,10 +255,13 @@ def test_wrong_key_replay_mavlink1_and_a_forged_future_stamp_are_refused_without
         frame = station.pack(command_long(INTERVAL, 32, 100_000))
         station.sock.send(frame)
         assert _acks(station, INTERVAL) == [mavlink.MAV_RESULT_ACCEPTED]
+        # Replays are dropped unanswered (a late copy on a lossy link is no error either).
         station.sock.send(frame)
-        assert _acks(station, INTERVAL) == [mavlink.MAV_RESULT_DENIED]
         raw.sendto(frame, parse_address(ctl.address))
-        assert _raw_ack(raw, INTERVAL) == mavlink.MAV_RESULT_DENIED
+        raw_ep = Endpoint(GROUND_SYSID, GROUND_COMPID, raw, target=parse_address(ctl.address))
+        for ep in (station, raw_ep):
+            assert not [m for m in _barrier(ep) if m.get_type() == "COMMAND_ACK"
+                        and m.command == INTERVAL]  # fmt: skip
         # MAVLink 1 cannot be signed: its writes are refused.
         v1_packer = mavlink.MAVLink(None, GROUND_SYSID, GROUND_COMPID)
         v1 = command_long(INTERVAL, 32, 100_000).pack(v1_packer, force_mavlink1=True)
@@ -449,6 +443,7 @@ def test_the_refusals_are_counted_and_the_key_never_logged(
     log = ctl.text()
     assert "ground link on" in log and "(signed: writes need the key)" in log
     counts = log.rsplit("ground link refused or ignored: ", 1)[1].splitlines()[0]
-    for why in ("unsigned writes", "wrongly signed writes", "replayed writes", "MAVLink 1 writes"):
+    kinds = ("unsigned writes", "wrongly signed writes", "replayed writes", "MAVLink 1 writes")
+    for why in kinds:
         assert why in counts, counts
     assert key.secret.hex() not in log and repr(key) == "SigningKey(<secret>)"
