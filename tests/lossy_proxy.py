@@ -94,6 +94,9 @@ class LossyProxy:
         self._back.bind((HOST, 0))
         for sock in (self._front, self._back):
             sock.setblocking(False)
+            # Room for a burst while the relay thread waits for a core on a busy machine: the
+            # kernel's default buffer overflows, and a clean link would drop.
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 22)
         self.port = self._front.getsockname()[1]
         self.address = f"{HOST}:{self.port}"
         self.up = _Direction(up, random.Random(seed * 2 + 1))
