@@ -273,7 +273,9 @@ class ControllerNode:
             self._events()
             self._telemetry(now)
             # Ground stations send HEARTBEAT at 1 Hz; one silent for this long has gone.
-            self.ground.forget_silent(now, GROUND_PEER_TIMEOUT_S)
+            for gone in self.ground.forget_silent(now, GROUND_PEER_TIMEOUT_S):
+                for limit in (self._texts, self._lists, self.missions.starts):
+                    limit.forget(gone)  # what a sender was allowed is not kept for ever
             if self.watchdog.check(time.monotonic()):
                 self.say("vehicle link lost: no state for "
                          f"{self.cfg.link_timeout_s:g} s", severity=2)  # fmt: skip
