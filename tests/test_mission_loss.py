@@ -9,6 +9,7 @@ half mission. Downloads to check go straight to the controller, not through the 
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -152,3 +153,27 @@ def test_a_resent_count_keeps_the_partial_upload_and_a_lost_final_ack_is_sent_ag
         ep.close()
     assert _mission_of(ctl) == repr(as_sent(items))
     assert ctl.text().count("mission of 3 items accepted") == 1
+
+
+def test_a_signed_upload_survives_duplicates_and_reordering(
+    processes: Processes, tmp_path: Path
+) -> None:
+    """With signing on, the link's own duplicates and late copies look like replays: they are
+    dropped unanswered, and the upload completes."""
+    key = tmp_path / "ground.key"
+    key.write_bytes(os.urandom(32))
+    key.chmod(0o600)
+    ctl = processes.controller("--mission-store", "none", "--signing-key", str(key))
+    rough = Impairment(loss=0.1, jitter_s=0.02, duplicate=0.05, reorder=0.1)
+    items = read_mission(SCENARIO2)
+    with LossyProxy(_ground_port(ctl), up=rough, down=rough, seed=6) as proxy:
+        start = time.monotonic()
+        done = auv_ground("mission", "upload", str(SCENARIO2), "--connect", proxy.address,
+                          "--signing-key", str(key), "--timeout", f"{scale(60.0):g}",
+                          timeout=scale(120.0))  # fmt: skip
+        elapsed = time.monotonic() - start
+        duplicated = proxy.up.stats.duplicated
+    print(f"signed, 10% loss, 20 ms jitter, 5% duplicates, reordering: {elapsed:.1f} s")
+    assert done.returncode == 0, done.stderr
+    assert duplicated > 0
+    assert _mission_of(ctl) == repr(as_sent(items))
