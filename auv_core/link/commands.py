@@ -57,6 +57,12 @@ RESULT_NAMES = {
 }
 
 
+def command_name(command: int) -> str:
+    """A MAV_CMD's name without its prefix (``MISSION_START``), or its number if unknown."""
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    return entry.name[len("MAV_CMD_") :] if entry is not None else f"command {command}"
+
+
 def command_ack(req: CommandRequest, result: int) -> Any:
     return mavlink.MAVLink_command_ack_message(
         req.command, result, 0, 0, req.source[0], req.source[1]
