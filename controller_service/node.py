@@ -160,7 +160,7 @@ class ControllerNode:
 
     def _check_upload(self, items: tuple[MissionItem, ...]) -> Refusal | None:
         """The mission server's check of an upload, against the limits of now."""
-        return upload_refusal(items, home=self.cfg.home, limits=self.limits)
+        return upload_refusal(items, home=self.cfg.home, limits=self.limits, store=self.store)
 
     def say(self, text: str, severity: int = 6) -> None:
         print(f"auv-controller: {text}", file=self.log, flush=True)
@@ -297,6 +297,9 @@ class ControllerNode:
         """STATUSTEXT for what the mission server and the autopilot did; MISSION_ITEM_REACHED."""
         while self.missions.events:
             severity, text = self.missions.events.pop(0)
+            self.say(text, severity)
+        while self.store.events and self.ground.peers:  # a boot problem waits for a listener
+            severity, text = self.store.events.pop(0)
             self.say(text, severity)
         ap = self.autopilot
         while ap.events:

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import Controller, Processes, run_program, scale
+from conftest import Controller, Processes, scale
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (MAVLink 2 before pymavlink loads)
@@ -25,7 +25,6 @@ from auv_core.link.commands import (
     MISSION_START,
     SET_MESSAGE_INTERVAL,
     UNSUPPORTED,
-    command_long,
 )
 from auv_core.link.endpoint import Endpoint, parse_address
 from auv_core.link.mission_client import download, upload
@@ -103,3 +102,127 @@ def test_unused_parameters_are_ignored_and_unknown_commands_unsupported(
         assert session.command(mavlink.MAV_CMD_NAV_LAND, math.nan,
                                timeout=scale(REPLY_S)) == UNSUPPORTED  # fmt: skip
         _alive(scenario_controller, session)
+
+
+# -- finding 4: hostile but well-formed missions --------------------------------------------------
+@pytest.fixture(scope="module")
+def ground(module_processes: Processes) -> Controller:
+    return module_processes.controller("--mission-store", "none", log="mission_controller.log")
+
+
+def _client(address: str) -> Endpoint:
+    return Endpoint.connect(parse_address(address), sysid=255, compid=190)
+
+
+def _upload_raw(ep: Endpoint, items: list[MissionItem]) -> tuple[int, list[str]]:
+    """Upload by hand: the MISSION_ACK type, and the whole STATUSTEXTs up to one that says the
+    upload was refused or accepted (or 10 s, scaled, after the ACK)."""
+    ep.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
+    joiner, texts, result = TextAssembler(), [], None
+    deadline = time.monotonic() + scale(30.0)
+    while time.monotonic() < deadline:
+        for msg, _ in ep.poll(0.1):
+            kind = msg.get_type()
+            if kind == "MISSION_REQUEST_INT" and result is None:
+                ep.send(encode_mission_item(items[msg.seq], (1, 1)))
+            elif kind == "MISSION_ACK" and result is None:
+                result, deadline = int(msg.type), time.monotonic() + scale(10.0)
+            elif kind == "STATUSTEXT" and (text := joiner.add(msg)) is not None:
+                texts.append(text)
+        if result is not None and any("upload refused" in t or "accepted" in t for t in texts):
+            break
+    assert result is not None, "no MISSION_ACK"
+    return result, texts
+
+
+def _replace(i: int, **kw: object) -> list[MissionItem]:
+    items = list(GOOD)
+    items[i] = MissionItem(**{**items[i].__dict__, **kw})  # type: ignore[arg-type]
+    return items
+
+
+@pytest.mark.parametrize(
+    ("items", "result", "text"),
+    [
+        (_replace(1, z=1e30), mavlink.MAV_MISSION_INVALID_PARAM7,
+         "item 1: depth 1e+30 m below the vehicle's 100.0 m maximum"),
+        (_replace(1, z=-1e30), mavlink.MAV_MISSION_INVALID_PARAM7,
+         "item 1: depth -1e+30 m above the vehicle's 0.0 m minimum"),
+        (_replace(1, command=19, param1=1e30), mavlink.MAV_MISSION_INVALID_PARAM1,
+         "item 1: param1 loiter time 1e+30 s is not in 0..86400 s"),
+        (_replace(1, command=19, param1=math.nan), mavlink.MAV_MISSION_INVALID_PARAM1,
+         "item 1: param1 loiter time nan s is not in 0..86400 s"),
+        (_replace(2, command=19, param1=-5.0), mavlink.MAV_MISSION_INVALID_PARAM1,
+         "item 2: param1 loiter time -5 s"),
+        (_replace(2, param2=1e30), mavlink.MAV_MISSION_INVALID_PARAM2,
+         "item 2: param2 acceptance radius 1e+30 m"),
+    ],
+)  # fmt: skip
+def test_a_hostile_mission_is_refused_and_the_valid_one_stays_flyable(
+    ground: Controller, items: list[MissionItem], result: int, text: str
+) -> None:
+    ep = _client(ground.address)
+    try:
+        upload(ep, GOOD, timeout_s=scale(30.0))
+        got, texts = _upload_raw(ep, items)
+        assert got == result
+        assert any(text in t for t in texts), texts
+        assert [(it.command, it.param1, it.z) for it in download(ep, timeout_s=scale(30.0))] == [
+            (it.command, it.param1, it.z) for it in GOOD
+        ]  # the old mission stays
+    finally:
+        ep.close()
+    with Session(ground.address) as session:  # ... and can still be flown
+        assert session.command(ARM_DISARM, 1.0, timeout=scale(REPLY_S)) == ACCEPTED
+        assert session.command(ARM_DISARM, 0.0, timeout=scale(REPLY_S)) == ACCEPTED
+        _alive(ground, session)
+
+
+# -- finding 8 (files): an unwritable store, an unreadable one ------------------------------------
+def test_an_unwritable_store_fails_the_upload_and_the_controller_runs_on(
+    processes: Processes, tmp_path: Path
+) -> None:
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file where the store's folder should be\n")
+    ctl = processes.controller("--mission-store", str(blocker / "mission.waypoints"))
+    ep = _client(ctl.address)
+    try:
+        got, texts = _upload_raw(ep, GOOD)
+        assert got == mavlink.MAV_MISSION_ERROR
+        assert any("mission store" in t and "cannot be written" in t for t in texts), texts
+        assert download(ep, timeout_s=scale(30.0)) == []  # nothing was accepted
+        ep.send(mavlink.MAVLink_mission_clear_all_message(1, 1, 0))  # also writes the store
+    finally:
+        ep.close()
+    with Session(ctl.address) as session:
+        _alive(ctl, session)
+
+
+@pytest.mark.parametrize(
+    ("content", "why"),
+    [
+        (b"QGC WPL 110\n\xff\xfe\x00 not text\n", "not UTF-8"),
+        (b"QGC WPL 110\n0\t1\t1\t16\t0\t1\t0\tnan\t0\t2.0\t1\n", "12 fields expected"),
+        (b"QGC WPL 110\n0\t1\t1\t16\t0\t1\t0\tnan\t1e300\t0\t2.0\t1\n", "item 0: x"),
+        (b"QGC WPL 110\n0\t1\t1\t19\tnan\t1\t0\tnan\t0\t0\t2.0\t1\n", "loiter time nan"),
+    ],
+)
+def test_an_unreadable_store_boots_with_no_mission_and_says_why(
+    processes: Processes, tmp_path: Path, content: bytes, why: str
+) -> None:
+    store = tmp_path / "mission.waypoints"
+    store.write_bytes(content)
+    ctl = processes.controller("--mission-store", str(store))
+    ctl.wait_log("ignoring the stored mission")
+    assert why in ctl.text()  # on stderr
+    with Session(ctl.address) as session:
+        deadline = time.monotonic() + scale(REPLY_S)
+        while not any(why in t for t in session.texts) and time.monotonic() < deadline:
+            session.poll(0.1)
+        assert any("ignoring the stored mission" in t and why in t for t in session.texts)
+        _alive(ctl, session)
+    ep = _client(ctl.address)
+    try:
+        assert download(ep, timeout_s=scale(30.0)) == []
+    finally:
+        ep.close()

@@ -53,7 +53,8 @@ from auv_core.link.codec import (
     encode_mission_item,
     encode_mission_item_float,
 )
-from auv_core.mission.items import FIELD_ERRORS, MissionItem, MissionResult, Refusal, validate
+from auv_core.mission import items as _items
+from auv_core.mission.items import FIELD_ERRORS, MissionItem, MissionResult, Refusal
 
 MissionCheck = Callable[[tuple[MissionItem, ...]], Refusal | None]
 WARNING, INFO = mavlink.MAV_SEVERITY_WARNING, mavlink.MAV_SEVERITY_INFO
@@ -213,11 +214,12 @@ class MissionServer:
             # Out of order: ask again.
             return Handled([(self._request(ids, expected, float_item), peer)])
         item = decode_mission_item_float(msg) if float_item else decode_mission_item(msg)
-        result = validate(item)
-        if result != MissionResult.ACCEPTED:
+        bad = _items.refusal(item)
+        if bad is not None:
+            result = FIELD_ERRORS[bad.field]
             self.upload = None
-            self.events.append((WARNING, f"upload refused: item {seq} (MAV_MISSION_RESULT "
-                                         f"{int(result)})"))  # fmt: skip
+            self.events.append((WARNING, f"upload refused: {bad.text} (MAV_MISSION_RESULT "
+                                         f"{int(result)}); mission unchanged"))  # fmt: skip
             return Handled([(self._ack(ids, result), peer)])
         up.items.append(item)
         up.retries, up.sent_at = 0, now

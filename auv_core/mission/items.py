@@ -13,8 +13,9 @@ The numbers are MAVLink's (common.xml): :class:`Frame` (MAV_FRAME), :class:`Comm
 and :class:`MissionResult` (MAV_MISSION_RESULT); tests/test_link.py checks each against
 pymavlink's constant of the same name, so they cannot drift.
 
-:func:`validate` is what the wire can carry and the vehicle can read, item by item; what the
-vehicle can *fly* (speeds, depths, climbs) is the planner's check of the whole mission, which
+:func:`validate` is what the wire can carry and the vehicle can read, item by item (every
+field the item's command uses: finite, in its range; :func:`refusal` says which and why); what
+the vehicle can *fly* (speeds, depths, climbs) is the planner's check of the whole mission, which
 names the item and field at fault with a :class:`Refusal`.
 """
 
@@ -103,16 +104,16 @@ SUPPORTED_COMMANDS = frozenset(
 #: The fastest DO_CHANGE_SPEED an item may carry (m/s): 3x the AUV2000's 1.5 m/s. What the
 #: vehicle may fly is lower (the planner's limits).
 MAX_SPEED_M_S = 5.0
+#: The longest NAV_LOITER_TIME (s): a day, beyond any dive of a battery-powered AUV this size.
+MAX_LOITER_S = 86_400.0
+#: The largest acceptance radius a NAV_WAYPOINT may ask (m): beyond it "reached" means little.
+MAX_ACCEPTANCE_M = 1000.0
 INT32_MAX = 2**31 - 1
 
-_PARAM_ERRORS = (
-    MissionResult.INVALID_PARAM1,
-    MissionResult.INVALID_PARAM2,
-    MissionResult.INVALID_PARAM3,
-    MissionResult.INVALID_PARAM4,
-)
 #: The MAV_MISSION_RESULT for a refusal of each field of an item.
 FIELD_ERRORS = {
+    "frame": MissionResult.UNSUPPORTED_FRAME,
+    "command": MissionResult.UNSUPPORTED,
     "param1": MissionResult.INVALID_PARAM1,
     "param2": MissionResult.INVALID_PARAM2,
     "param3": MissionResult.INVALID_PARAM3,
@@ -151,32 +152,51 @@ class Refusal:
     text: str
 
 
-def validate(item: MissionItem) -> MissionResult:
-    """ACCEPTED, or the MAV_MISSION_RESULT that says what is wrong with ``item``."""
+def refusal(item: MissionItem) -> Refusal | None:
+    """None if the wire can carry ``item`` and the vehicle can read it, else which field is
+    wrong and why (``field``: a key of :data:`FIELD_ERRORS`).
+
+    Only what the item's command uses is checked: NaN in a parameter it ignores is the spec's
+    "unset". What the vehicle can *fly* is the planner's check of the whole mission.
+    """
+
+    def no(field: str, why: str) -> Refusal:
+        return Refusal(item.seq, field, f"item {item.seq}: {field} {why}")
+
     positional = item.command != Command.DO_CHANGE_SPEED
     if item.frame not in SUPPORTED_FRAMES and (positional or item.frame != Frame.MISSION):
-        return MissionResult.UNSUPPORTED_FRAME
+        return no("frame", f"{item.frame} is not a frame this vehicle supports")
     if item.command not in SUPPORTED_COMMANDS:
-        return MissionResult.UNSUPPORTED
+        return no("command", f"{item.command} is not a command this vehicle supports")
     params = (item.param1, item.param2, item.param3, item.param4)
-    for value, error in zip(params, _PARAM_ERRORS, strict=True):
-        # NaN is the spec's "unused" for some params; infinities are never valid.
-        if math.isinf(value):
-            return error
-    if abs(item.x) >= INT32_MAX:
-        return MissionResult.INVALID_PARAM5_X
-    if abs(item.y) >= INT32_MAX:
-        return MissionResult.INVALID_PARAM6_Y
+    for k, value in enumerate(params, start=1):
+        if math.isinf(value):  # never valid, used or not
+            return no(f"param{k}", f"= {value:g} is not a number")
+    for field, value in (("x", item.x), ("y", item.y)):
+        if abs(value) >= INT32_MAX:
+            return no(field, f"= {value} is outside int32")
     if item.command in (Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME):
         if not math.isfinite(item.z):
-            return MissionResult.INVALID_PARAM7
+            return no("z", f"= {item.z:g} is not a depth or altitude")
         if item.frame != Frame.LOCAL_NED:
             if abs(item.x) > 90 * DEG_E7:
-                return MissionResult.INVALID_PARAM5_X
+                return no("x", f"= {item.x / DEG_E7:g} deg is not a latitude")
             if abs(item.y) > 180 * DEG_E7:
-                return MissionResult.INVALID_PARAM6_Y
+                return no("y", f"= {item.y / DEG_E7:g} deg is not a longitude")
+    if item.command == Command.NAV_WAYPOINT and abs(item.param2) > MAX_ACCEPTANCE_M:
+        return no("param2", f"acceptance radius {item.param2:g} m is beyond "
+                  f"{MAX_ACCEPTANCE_M:g} m")  # fmt: skip
+    if item.command == Command.NAV_LOITER_TIME and not 0.0 <= item.param1 <= MAX_LOITER_S:
+        return no("param1", f"loiter time {item.param1:g} s is not in 0..{MAX_LOITER_S:g} s")
     if item.command == Command.DO_CHANGE_SPEED and not (
         item.param2 == -1.0 or (math.isfinite(item.param2) and 0.0 < item.param2 <= MAX_SPEED_M_S)
     ):  # -1: no change
-        return MissionResult.INVALID_PARAM2
-    return MissionResult.ACCEPTED
+        return no("param2", f"speed {item.param2:g} m/s is not -1 (no change) or in "
+                  f"(0, {MAX_SPEED_M_S:g}] m/s")  # fmt: skip
+    return None
+
+
+def validate(item: MissionItem) -> MissionResult:
+    """ACCEPTED, or the MAV_MISSION_RESULT that says what is wrong with ``item``."""
+    why = refusal(item)
+    return MissionResult.ACCEPTED if why is None else FIELD_ERRORS[why.field]

@@ -218,6 +218,11 @@ class MissionPlan:
         return float(np.dot(np.asarray(position, dtype=np.float64) - self.points[k], normal)) >= 0.0
 
 
+def _m(value: float) -> str:
+    """A length for a message: to the decimetre, or three digits when it is absurd (1e30)."""
+    return f"{value:.1f}" if abs(value) < 1e6 else f"{value:.3g}"
+
+
 def _refuse(seq: int, field: str, text: str) -> MissionRefused:
     return MissionRefused(Refusal(seq, field, f"item {seq}: {text}"))
 
@@ -260,10 +265,10 @@ def plan_mission(
             raise MissionError(f"item {item.seq}: command {item.command} cannot be followed")
         p = item_position(item, home)
         if p[2] > limits.max_depth_m:
-            raise _refuse(item.seq, "z", f"depth {p[2]:.1f} m below the vehicle's "
+            raise _refuse(item.seq, "z", f"depth {_m(p[2])} m below the vehicle's "
                           f"{limits.max_depth_m:.1f} m maximum")  # fmt: skip
         if p[2] < limits.min_depth_m:
-            raise _refuse(item.seq, "z", f"depth {p[2]:.1f} m above the vehicle's "
+            raise _refuse(item.seq, "z", f"depth {_m(p[2])} m above the vehicle's "
                           f"{limits.min_depth_m:.1f} m minimum")  # fmt: skip
         if item.seq < first:
             continue  # its speed items still count: they set the speed in force
