@@ -32,6 +32,7 @@ DEFAULT_STORE = Path.home() / ".local" / "state" / "auv-stack" / "mission.waypoi
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from auv_core.arguments import number, whole
     from controller_service.gains import METHODS
 
     p = argparse.ArgumentParser(
@@ -44,8 +45,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="listen for ground tools here (default 127.0.0.1:14550)")  # fmt: skip
     p.add_argument("--method", default="aftfontsmc", choices=METHODS,
                    help="inner-loop law (remus: the REMUS-class PID baseline)")  # fmt: skip
-    p.add_argument("--sysid", type=int, default=1, metavar="N",
-                   help="MAVLink system id, 1-254 (default 1; one per vehicle)")  # fmt: skip
+    p.add_argument("--sysid", type=whole(lo=1, hi=254), default=1, metavar="N",
+                   help="MAVLink system id, 1-254 (default 1; one per vehicle; 255 is a\n"
+                   "ground station's)")  # fmt: skip
     p.add_argument("--gains", type=Path, metavar="FILE",
                    help="gains file (default: the paper's Table 1 and 2); the parameters\n"
                    "the ground sees and sets are these gains")  # fmt: skip
@@ -62,7 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--home", default=None, metavar="LAT,LON[,ALT]",
                    help="origin of the local frame for global-frame missions, degrees and m\n"
                    "above sea level (default 43.2,5.3,0: offshore, arbitrary)")  # fmt: skip
-    p.add_argument("--control-rate", type=float, default=100.0, metavar="HZ",
+    p.add_argument("--control-rate", type=number(lo=0.0, hi=1000.0, lo_open=True), default=100.0,
+                   metavar="HZ",
                    help="states per simulated second, as the simulator sends them")  # fmt: skip
     p.add_argument("--realtime", action="store_true",
                    help="the simulator runs in real time (clears the lockstep flag)")  # fmt: skip
@@ -74,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "or serve (gRPC on 127.0.0.1 for `rerun --connect`)")  # fmt: skip
     p.add_argument(
         "--rerun-hz",
-        type=float,
+        type=number(lo=0.0, hi=1000.0, lo_open=True),
         default=20.0,
         metavar="HZ",
         help="rows per simulated second in a recording (default 20; 100: all)",
@@ -92,10 +95,6 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.flight_log is not None and args.flight_log.suffix.lower() not in (".npz", ".csv"):
         parser.error("--flight-log: use a .npz or .csv file name")
-    if not 1 <= args.sysid <= 254:
-        parser.error("--sysid must be in 1..254 (255 is a ground station's)")
-    if not 0 < args.control_rate <= 1000:
-        parser.error("--control-rate must be in (0, 1000] Hz")
     if abs(1000.0 / args.control_rate - round(1000.0 / args.control_rate)) > 1e-9:
         parser.error("--control-rate must give a whole number of milliseconds (time_boot_ms)")
     from auv_core.link.endpoint import parse_address

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import Controller, Processes, scale
+from conftest import Controller, Processes, run_program, scale
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (MAVLink 2 before pymavlink loads)
@@ -226,3 +226,33 @@ def test_an_unreadable_store_boots_with_no_mission_and_says_why(
         assert download(ep, timeout_s=scale(30.0)) == []
     finally:
         ep.close()
+
+
+# -- finding 8 (arguments): every numeric option of both programs ---------------------------------
+SIM_BAD = [
+    ("--duration", "nan"), ("--duration", "inf"), ("--duration", "-1"), ("--duration", "0"),
+    ("--dt", "nan"), ("--dt", "inf"), ("--dt", "-0.01"), ("--dt", "0"),
+    ("--control-rate", "nan"), ("--control-rate", "inf"), ("--control-rate", "0"),
+    ("--control-rate", "-100"), ("--seed", "-1"), ("--seed", "1.5"), ("--seed", "nan"),
+    ("--current", "nan,0,0"), ("--initial-state", "0,0,0,0,0,inf"),
+    ("--open-loop", "nan,0,0,0"),
+]  # fmt: skip
+CTL_BAD = [
+    ("--sysid", "0"), ("--sysid", "255"), ("--sysid", "nan"), ("--control-rate", "nan"),
+    ("--control-rate", "inf"), ("--control-rate", "0"), ("--rerun-hz", "nan"),
+    ("--rerun-hz", "inf"), ("--rerun-hz", "-1"), ("--rerun-hz", "0"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("program", "option", "value"),
+    [("auv-sim", *o) for o in SIM_BAD] + [("auv-controller", *o) for o in CTL_BAD],
+)
+def test_a_bad_number_on_the_command_line_is_a_usage_error(
+    program: str, option: str, value: str
+) -> None:
+    out = run_program(program, f"{option}={value}", "--listen" if program == "auv-sim" else
+                      "--ground", "127.0.0.1:9", timeout=60.0)  # fmt: skip
+    assert out.returncode == 2, out.stderr
+    assert "Traceback" not in out.stderr
+    assert "usage:" in out.stderr and option in out.stderr and value in out.stderr, out.stderr

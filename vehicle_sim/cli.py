@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from auv_core.arguments import number, positive, whole
 from auv_core.kinematics import SingularAttitudeError
 from auv_core.link.endpoint import parse_address
 from auv_core.trajectories import scenario_initial_eta
@@ -36,9 +37,11 @@ def _floats(text: str, n: int, what: str) -> list[float]:
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated numbers") from None
+        raise argparse.ArgumentTypeError(f"{what} {text!r}: must be {n} comma-separated "
+                                         "numbers") from None  # fmt: skip
     if len(values) != n or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"{what} must be {n} comma-separated finite numbers")
+        raise argparse.ArgumentTypeError(f"{what} {text!r}: must be {n} comma-separated finite "
+                                         "numbers")  # fmt: skip
     return values
 
 
@@ -92,7 +95,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--realtime", dest="lockstep", action="store_false", help="follow the wall clock"
     )
     parser.add_argument(
-        "--control-rate", type=float, default=100.0, metavar="HZ",
+        "--control-rate", type=number(lo=0.0, hi=1000.0, lo_open=True), default=100.0,
+        metavar="HZ",
         help="state messages per simulated second (default 100)",
     )  # fmt: skip
     parser.add_argument(
@@ -100,10 +104,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="write cycle count, timing, latency and jitter figures here at the end",
     )  # fmt: skip
     parser.add_argument(
-        "--dt", type=float, default=0.01, help="integration step (s), at most the control period"
+        "--dt",
+        type=positive,
+        default=0.01,
+        help="integration step (s), at most the control period",
     )
-    parser.add_argument("--duration", type=float, default=100.0, help="run length (s), default 100")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random disturbance term")
+    parser.add_argument(
+        "--duration", type=number(lo=0.0, hi=1e9, lo_open=True), default=100.0,
+        help="run length (s), default 100",
+    )  # fmt: skip
+    parser.add_argument(
+        "--seed", type=whole(lo=0, hi=2**63 - 1), default=0,
+        help="seed of the random disturbance term (a whole number >= 0)",
+    )  # fmt: skip
     parser.add_argument(
         "--truth-log", type=Path, metavar="FILE", help="write ground truth here (.csv or .npz)"
     )
@@ -119,8 +132,6 @@ def _serve(
 ) -> int:
     from vehicle_sim.node import SimConfig, SimNode
 
-    if not (math.isfinite(args.control_rate) and 0 < args.control_rate <= 1000):
-        parser.error("--control-rate must be in (0, 1000] Hz")
     if abs(1000.0 / args.control_rate - round(1000.0 / args.control_rate)) > 1e-9:
         parser.error("--control-rate must give a whole number of milliseconds (time_boot_ms)")
     if args.dt > 1.0 / args.control_rate + 1e-12:
@@ -150,8 +161,6 @@ def _serve(
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if not (math.isfinite(args.dt) and args.dt > 0):
-        parser.error("--dt must be positive")
     if args.truth_log is not None and args.truth_log.suffix.lower() not in (".csv", ".npz"):
         parser.error(f"--truth-log {args.truth_log}: use a .csv or .npz file name")
     n = round(args.duration / args.dt)
