@@ -116,7 +116,7 @@ def _client(address: str) -> Endpoint:
 
 def _upload_raw(ep: Endpoint, items: list[MissionItem]) -> tuple[int, list[str]]:
     """Upload by hand: the MISSION_ACK type, and the whole STATUSTEXTs up to one that says the
-    upload was refused or accepted (or 10 s, scaled, after the ACK)."""
+    upload was refused (or an ACCEPTED ACK, or 10 s, scaled, after another ACK)."""
     ep.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
     joiner, texts, result = TextAssembler(), [], None
     deadline = time.monotonic() + scale(30.0)
@@ -129,7 +129,7 @@ def _upload_raw(ep: Endpoint, items: list[MissionItem]) -> tuple[int, list[str]]
                 result, deadline = int(msg.type), time.monotonic() + scale(10.0)
             elif kind == "STATUSTEXT" and (text := joiner.add(msg)) is not None:
                 texts.append(text)
-        if result is not None and any("upload refused" in t or "accepted" in t for t in texts):
+        if result == mavlink.MAV_MISSION_ACCEPTED or any("upload refused" in t for t in texts):
             break
     assert result is not None, "no MISSION_ACK"
     return result, texts
