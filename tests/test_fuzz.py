@@ -9,7 +9,9 @@ and the array lengths, and fills every field with an edge value of its type (NaN
 +-1e30, float32's max, the integer type's limits, wrong and right target ids) or a random one,
 from a seeded generator: the same seed gives the same datagrams. Seven messages in ten are of
 a kind the socket's process handles (:data:`HANDLED`, from the codec and the dispatch of
-vehicle_sim/node.py and controller_service/node.py), the rest any message of the dialect.
+vehicle_sim/node.py and controller_service/node.py), the rest any message of the dialect;
+half the COMMAND_LONG and COMMAND_INT carry a command the controller carries out
+(controller_service/commands.py).
 
 What it avoids, and why (each is a legitimate command, or a legitimate peer, until issue 14's
 other parts land; what remains is hostile values, which must change nothing):
@@ -93,6 +95,8 @@ def _value(rng: random.Random, name: str, kind: str, length: int) -> Any:
 
 def _harmless(kind: str, fields: dict[str, Any], rng: random.Random, socket_name: str) -> None:
     """Make a message that would be obeyed from anyone today hostile only (module docstring)."""
+    if kind in ("COMMAND_LONG", "COMMAND_INT") and rng.random() < 0.5:
+        fields["command"] = rng.choice(sorted(USED))  # one the controller carries out
     if socket_name == "ground":
         if kind in ("COMMAND_LONG", "COMMAND_INT") and USED.get(fields["command"]):
             fields["param1"] = rng.choice(BAD_PARAM1)
