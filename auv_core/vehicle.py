@@ -139,15 +139,18 @@ class RollMasses:
 
 @dataclass(frozen=True)
 class Operating:
-    """What a mission may ask of the vehicle: the depth band, speed, climb and turn limits.
+    """What a mission may ask of the vehicle: the depth band, speeds, climb and turn limits,
+    and how far from home it may go.
 
     The planner refuses missions outside them (auv_core/mission/planner.py)."""
 
     min_depth_m: float = num(NONNEG)
     max_depth_m: float = num(POS)
     max_speed_m_s: float = num(POS)
+    min_speed_m_s: float = num(POS)
     max_climb_rad: float = num(POS)
     min_turn_radius_m: float = num(POS)
+    max_range_m: float = num(POS)
 
 
 @dataclass(frozen=True)
@@ -297,5 +300,8 @@ def check_physics(p: VehicleParams, src: str) -> None:
     op = p.operating
     if op.min_depth_m >= op.max_depth_m:
         raise ParameterError(f"{src}: operating.min_depth_m must be below operating.max_depth_m")
+    if op.min_speed_m_s >= op.max_speed_m_s:
+        raise ParameterError(f"{src}: operating.min_speed_m_s must be below "
+                             "operating.max_speed_m_s")  # fmt: skip
     if op.max_climb_rad >= math.pi / 2:
         raise ParameterError(f"{src}: operating.max_climb_rad must be below pi/2")

@@ -256,3 +256,34 @@ def test_a_bad_number_on_the_command_line_is_a_usage_error(
     assert out.returncode == 2, out.stderr
     assert "Traceback" not in out.stderr
     assert "usage:" in out.stderr and option in out.stderr and value in out.stderr, out.stderr
+
+
+def _with_speed(speed: float) -> list[MissionItem]:
+    speed_item = MissionItem(1, 2, 178, 0, 1, 1.0, speed, -1.0, 0.0, 0, 0, 0.0)
+    items = [GOOD[0], speed_item, *GOOD[1:]]
+    return [MissionItem(**{**it.__dict__, "seq": k}) for k, it in enumerate(items)]  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("items", "result", "text"),
+    [
+        (_replace(2, x=200_000_000), mavlink.MAV_MISSION_INVALID_PARAM5_X,  # 20 km north
+         "item 2: 20000.0 m from home, beyond the vehicle's 10000 m range"),
+        (_replace(1, frame=6, x=432_000_000, y=-1_000_000_000),  # 100 deg west of home
+         mavlink.MAV_MISSION_INVALID_PARAM6_Y, "m from home, beyond the vehicle's 10000 m range"),
+        (_with_speed(1e-30), mavlink.MAV_MISSION_INVALID_PARAM2,
+         "item 1: speed 1e-30 m/s below the vehicle's 0.3 m/s minimum"),
+    ],
+)  # fmt: skip
+def test_a_mission_outside_the_operating_area_or_too_slow_is_refused(
+    ground: Controller, items: list[MissionItem], result: int, text: str
+) -> None:
+    ep = _client(ground.address)
+    try:
+        upload(ep, GOOD, timeout_s=scale(30.0))
+        got, texts = _upload_raw(ep, items)
+        assert got == result
+        assert any(text in t for t in texts), texts
+        assert len(download(ep, timeout_s=scale(30.0))) == len(GOOD)  # the old mission stays
+    finally:
+        ep.close()

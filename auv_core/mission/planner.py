@@ -25,8 +25,9 @@ auv_core/mission/items.py) becomes a time-parameterized reference (DESIGN.md §4
 What the vehicle can fly (:class:`MissionLimits`: the vehicle file's ``[operating]`` table and
 the guidance's surge cap GDN_UMAX) is checked by :func:`plan_mission`, which refuses
 (:class:`MissionRefused`, naming the item and the field at fault) a speed above the lower of
-GDN_UMAX and ``operating.max_speed_m_s``, a waypoint outside [``min_depth_m``,
-``max_depth_m``], and a leg or corner whose path would climb or descend steeper than
+GDN_UMAX and ``operating.max_speed_m_s`` or below ``min_speed_m_s`` (too slow to steer), a
+waypoint outside [``min_depth_m``, ``max_depth_m``] or farther than ``max_range_m`` from
+home, and a leg or corner whose path would climb or descend steeper than
 ``max_climb_rad``. The controller applies the same check to every upload, so such a mission
 is refused with a MISSION_ACK error before it ever replaces the active one. Turns that the
 acceptance radius cannot hold (the blend starts outside it) or that the legs are too short
@@ -73,6 +74,8 @@ class MissionLimits:
     max_depth_m: float = math.inf
     max_climb_rad: float = 0.5 * math.pi
     min_turn_radius_m: float = 0.0
+    min_speed_m_s: float = 0.0
+    max_range_m: float = math.inf  # horizontal distance from home
 
 
 def mission_limits(vehicle: VehicleParams, u_max_m_s: float) -> MissionLimits:
@@ -84,7 +87,8 @@ def mission_limits(vehicle: VehicleParams, u_max_m_s: float) -> MissionLimits:
         speed, source = op.max_speed_m_s, "operating.max_speed_m_s"
     return MissionLimits(max_speed_m_s=speed, speed_source=source, min_depth_m=op.min_depth_m,
                          max_depth_m=op.max_depth_m, max_climb_rad=op.max_climb_rad,
-                         min_turn_radius_m=op.min_turn_radius_m)  # fmt: skip
+                         min_turn_radius_m=op.min_turn_radius_m, min_speed_m_s=op.min_speed_m_s,
+                         max_range_m=op.max_range_m)  # fmt: skip
 
 
 NO_LIMITS = MissionLimits()
@@ -259,11 +263,19 @@ def plan_mission(
                     raise _refuse(item.seq, "param2", f"speed {item.param2:.1f} m/s above the "
                                   f"vehicle's {limits.max_speed_m_s:.1f} m/s "
                                   f"({limits.speed_source})")  # fmt: skip
+                if item.param2 < limits.min_speed_m_s - 1e-9:
+                    raise _refuse(item.seq, "param2", f"speed {item.param2:.2g} m/s below the "
+                                  f"vehicle's {limits.min_speed_m_s:.1f} m/s "
+                                  "minimum")  # fmt: skip
                 speed = item.param2
             continue
         if item.command not in (Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME):
             raise MissionError(f"item {item.seq}: command {item.command} cannot be followed")
         p = item_position(item, home)
+        if math.hypot(p[0], p[1]) > limits.max_range_m:
+            raise _refuse(item.seq, "x" if abs(p[0]) >= abs(p[1]) else "y",
+                          f"{_m(math.hypot(p[0], p[1]))} m from home, beyond the vehicle's "
+                          f"{limits.max_range_m:.0f} m range")  # fmt: skip
         if p[2] > limits.max_depth_m:
             raise _refuse(item.seq, "z", f"depth {_m(p[2])} m below the vehicle's "
                           f"{limits.max_depth_m:.1f} m maximum")  # fmt: skip
