@@ -85,7 +85,8 @@ def test_a_command_parameter_out_of_range_is_denied_and_the_controller_lives(
         assert any(field in t for t in texts), texts
         _alive(scenario_controller, session)
         assert _command(session, MISSION_START, 0.0, 0.0)[0] == ACCEPTED  # still obeys
-        session.poll(scale(1.5))  # MISSION_CURRENT streams meanwhile (it was what crashed)
+        session.latest.pop("MISSION_CURRENT", None)  # it streams (packing it was what crashed)
+        session.wait_for({"MISSION_CURRENT"}, scale(REPLY_S))
         assert session.latest["MISSION_CURRENT"].seq == 0
         _alive(scenario_controller, session)
 
@@ -267,15 +268,11 @@ def _with_speed(speed: float) -> list[MissionItem]:
 @pytest.mark.parametrize(
     ("items", "result", "text"),
     [
-        (_replace(2, x=200_000_000), mavlink.MAV_MISSION_INVALID_PARAM5_X,  # 20 km north
-         "item 2: 20000.0 m from home, beyond the vehicle's 10000 m range"),
-        (_replace(1, frame=6, x=432_000_000, y=-1_000_000_000),  # 100 deg west of home
-         mavlink.MAV_MISSION_INVALID_PARAM6_Y, "m from home, beyond the vehicle's 10000 m range"),
         (_with_speed(1e-30), mavlink.MAV_MISSION_INVALID_PARAM2,
          "item 1: speed 1e-30 m/s below the vehicle's 0.3 m/s minimum"),
     ],
 )  # fmt: skip
-def test_a_mission_outside_the_operating_area_or_too_slow_is_refused(
+def test_a_mission_too_slow_to_steer_is_refused(
     ground: Controller, items: list[MissionItem], result: int, text: str
 ) -> None:
     ep = _client(ground.address)

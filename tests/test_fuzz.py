@@ -187,7 +187,9 @@ def _run(lockstep_pairs: StartPairs, tmp: Path, socket_name: str, n: int) -> Non
     well past the flood, so the flood is always inside the run however busy the machine is.
     """
     datagrams = list(generate(socket_name, n))  # before the runs: they share the cores
-    args = dict(sim_args=("--scenario", "2", "--duration", "100000"),
+    # --stale-s: a stall of this busy machine past the default 0.5 s of wall time would put
+    # either plant on the safe output, and the runs would differ for a reason not the flood's.
+    args = dict(sim_args=("--scenario", "2", "--duration", "100000", "--stale-s", "600"),
                 ctl_args=("--scenario", "2", "--autostart"))  # fmt: skip
     clean, fuzzed = lockstep_pairs(
         [PairSpec(tmp / "clean", **args), PairSpec(tmp / "fuzzed", **args)]  # type: ignore[arg-type]
@@ -213,10 +215,8 @@ def _run(lockstep_pairs: StartPairs, tmp: Path, socket_name: str, n: int) -> Non
     # The last row of a stopped log holds the command of a tick cut short: not compared.
     rows = min(len(got[t]), len(want[t])) - 1
     assert got[t][rows - 1] > t_flood  # both ran through the flood
-    stalls = [p.spec.workdir.name for p in (fuzzed, clean) if "safe output" in p.sim.text()]
-    for key in want:  # a stall of the machine past the simulator's stale_s also differs
-        np.testing.assert_array_equal(got[key][:rows], want[key][:rows],
-                                      err_msg=f"{key}; safe output in {stalls}")  # fmt: skip
+    for key in want:
+        np.testing.assert_array_equal(got[key][:rows], want[key][:rows], err_msg=key)
 
 
 SOCKETS = ["sim", "vehicle", "ground"]

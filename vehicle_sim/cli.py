@@ -100,6 +100,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="state messages per simulated second (default 100)",
     )  # fmt: skip
     parser.add_argument(
+        "--stale-s", type=number(lo=0.0, hi=3600.0, lo_open=True), default=0.5, metavar="S",
+        help="wall-clock silence of the controller after which the plant gets the safe output\n"
+        "(default 0.5 s; in lockstep a longer one keeps a run repeatable on a stalled machine)",
+    )  # fmt: skip
+    parser.add_argument(
         "--stats-json", type=Path, metavar="FILE",
         help="write cycle count, timing, latency and jitter figures here at the end",
     )  # fmt: skip
@@ -150,6 +155,7 @@ def _serve(
                 duration_s=args.duration,
                 truth_log=args.truth_log,
                 stats_json=args.stats_json,
+                stale_s=args.stale_s,
             )
         )
     except (ValueError, OSError) as exc:
