@@ -70,7 +70,8 @@ from auv_core.link.codec import (
     encode_mission_item,
     encode_mission_item_float,
 )
-from auv_core.mission.items import FIELD_ERRORS, MissionItem, MissionResult, Refusal, validate
+from auv_core.mission import items as _items
+from auv_core.mission.items import FIELD_ERRORS, MissionItem, MissionResult, Refusal
 
 MissionCheck = Callable[[tuple[MissionItem, ...]], Refusal | None]
 WARNING, INFO = mavlink.MAV_SEVERITY_WARNING, mavlink.MAV_SEVERITY_INFO
@@ -293,10 +294,11 @@ class MissionServer:
             gap = self.item_timeout_s / 10.0 if seq == expected - 1 else 0.0
             return Handled(self._rerequest(up, now, min_gap_s=gap))
         item = decode_mission_item_float(msg) if float_item else decode_mission_item(msg)
-        result = validate(item)
-        if result != MissionResult.ACCEPTED:
-            self.events.append((WARNING, f"upload refused: item {seq} (MAV_MISSION_RESULT "
-                                         f"{int(result)})"))  # fmt: skip
+        bad = _items.refusal(item)
+        if bad is not None:
+            result = FIELD_ERRORS[bad.field]
+            self.events.append((WARNING, f"upload refused: {bad.text} (MAV_MISSION_RESULT "
+                                         f"{int(result)}); mission unchanged"))  # fmt: skip
             return Handled(self._finish(up, result))
         up.items.append(item)
         up.retries, up.sent_at, up.progress_at = 0, now, now

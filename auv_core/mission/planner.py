@@ -25,12 +25,13 @@ auv_core/mission/items.py) becomes a time-parameterized reference (DESIGN.md §4
 What the vehicle can fly (:class:`MissionLimits`: the vehicle file's ``[operating]`` table and
 the guidance's surge cap GDN_UMAX) is checked by :func:`plan_mission`, which refuses
 (:class:`MissionRefused`, naming the item and the field at fault) a speed above the lower of
-GDN_UMAX and ``operating.max_speed_m_s``, a waypoint outside [``min_depth_m``,
-``max_depth_m``], and a leg or corner whose path would climb or descend steeper than
-``max_climb_rad``. The controller applies the same check to every upload, so such a mission
-is refused with a MISSION_ACK error before it ever replaces the active one. Turns that the
-acceptance radius cannot hold (the blend starts outside it) or that the legs are too short
-for (blended tighter than the minimum turn radius) are flown and reported as warnings.
+GDN_UMAX and ``operating.max_speed_m_s`` or below ``min_speed_m_s`` (too slow to steer), a
+waypoint outside [``min_depth_m``, ``max_depth_m``], and a leg or corner whose path would
+climb or descend steeper than ``max_climb_rad``. The controller applies the same check to
+every upload, so such a mission is refused with a MISSION_ACK error before it ever replaces
+the active one. Turns that the acceptance radius cannot hold (the blend starts outside it) or
+that the legs are too short for (blended tighter than the minimum turn radius) are flown and
+reported as warnings.
 
 "Item reached" is the vehicle's, not the reference's (controller_service/autopilot.py): within
 the item's acceptance radius, or past the plane through the waypoint normal to the bisector
@@ -73,6 +74,7 @@ class MissionLimits:
     max_depth_m: float = math.inf
     max_climb_rad: float = 0.5 * math.pi
     min_turn_radius_m: float = 0.0
+    min_speed_m_s: float = 0.0
 
 
 def mission_limits(vehicle: VehicleParams, u_max_m_s: float) -> MissionLimits:
@@ -84,7 +86,8 @@ def mission_limits(vehicle: VehicleParams, u_max_m_s: float) -> MissionLimits:
         speed, source = op.max_speed_m_s, "operating.max_speed_m_s"
     return MissionLimits(max_speed_m_s=speed, speed_source=source, min_depth_m=op.min_depth_m,
                          max_depth_m=op.max_depth_m, max_climb_rad=op.max_climb_rad,
-                         min_turn_radius_m=op.min_turn_radius_m)  # fmt: skip
+                         min_turn_radius_m=op.min_turn_radius_m,
+                         min_speed_m_s=op.min_speed_m_s)  # fmt: skip
 
 
 NO_LIMITS = MissionLimits()
@@ -218,6 +221,11 @@ class MissionPlan:
         return float(np.dot(np.asarray(position, dtype=np.float64) - self.points[k], normal)) >= 0.0
 
 
+def _m(value: float) -> str:
+    """A length for a message: to the decimetre, or three digits when it is absurd (1e30)."""
+    return f"{value:.1f}" if abs(value) < 1e6 else f"{value:.3g}"
+
+
 def _refuse(seq: int, field: str, text: str) -> MissionRefused:
     return MissionRefused(Refusal(seq, field, f"item {seq}: {text}"))
 
@@ -254,16 +262,20 @@ def plan_mission(
                     raise _refuse(item.seq, "param2", f"speed {item.param2:.1f} m/s above the "
                                   f"vehicle's {limits.max_speed_m_s:.1f} m/s "
                                   f"({limits.speed_source})")  # fmt: skip
+                if item.param2 < limits.min_speed_m_s - 1e-9:
+                    raise _refuse(item.seq, "param2", f"speed {item.param2:.2g} m/s below the "
+                                  f"vehicle's {limits.min_speed_m_s:.1f} m/s "
+                                  "minimum")  # fmt: skip
                 speed = item.param2
             continue
         if item.command not in (Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME):
             raise MissionError(f"item {item.seq}: command {item.command} cannot be followed")
         p = item_position(item, home)
         if p[2] > limits.max_depth_m:
-            raise _refuse(item.seq, "z", f"depth {p[2]:.1f} m below the vehicle's "
+            raise _refuse(item.seq, "z", f"depth {_m(p[2])} m below the vehicle's "
                           f"{limits.max_depth_m:.1f} m maximum")  # fmt: skip
         if p[2] < limits.min_depth_m:
-            raise _refuse(item.seq, "z", f"depth {p[2]:.1f} m above the vehicle's "
+            raise _refuse(item.seq, "z", f"depth {_m(p[2])} m above the vehicle's "
                           f"{limits.min_depth_m:.1f} m minimum")  # fmt: skip
         if item.seq < first:
             continue  # its speed items still count: they set the speed in force
