@@ -1,7 +1,8 @@
 """Writing a file so that a reader, or a crash, sees the old content or the new one, whole.
 
-The one way this project writes what a user keeps (results, stores, saved gains, logs): every
-writer builds its content in memory and hands it to :func:`write_atomic`.
+The one way this project writes what a user keeps whole (results, stores, saved gains, an .npz
+log): every writer builds its content in memory and hands it to :func:`write_atomic`. The
+logs that grow for as long as a run lasts are streamed instead (auv_core/tablelog.py).
 """
 
 from __future__ import annotations
@@ -56,6 +57,11 @@ def npz_bytes(arrays: Mapping[str, Any]) -> bytes:
 
 def csv_text(rows: Any, header: Sequence[str]) -> str:
     """Rows (n, len(header)) as CSV with a header line, every float to round trip (%.17g)."""
+    return ",".join(header) + "\n" + csv_rows(rows)
+
+
+def csv_rows(rows: Any) -> str:
+    """Rows (n, width) as CSV lines, no header: what a streamed CSV log appends per batch."""
     buf = io.StringIO()
-    np.savetxt(buf, rows, delimiter=",", header=",".join(header), comments="", fmt="%.17g")
+    np.savetxt(buf, rows, delimiter=",", fmt="%.17g")
     return buf.getvalue()
