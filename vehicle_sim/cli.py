@@ -12,11 +12,12 @@ import numpy as np
 
 from auv_core.kinematics import SingularAttitudeError
 from auv_core.link.endpoint import parse_address
+from auv_core.tablelog import check_output_path, check_suffix
 from auv_core.trajectories import scenario_initial_eta
 from auv_core.vehicle import ParameterError, VehicleParams, load_vehicle_params
 from vehicle_sim import plant
 from vehicle_sim.disturbances import NAMES, Disturbance, make_disturbance
-from vehicle_sim.truthlog import TRUTH, write_table
+from vehicle_sim.truthlog import TRUTH, open_truth_log
 
 DESCRIPTION = """\
 Simulate the 6-DOF AUV2000 (Fossen model, moving-mass roll/pitch actuators, rudder,
@@ -97,7 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument(
         "--stats-json", type=Path, metavar="FILE",
-        help="write cycle count, timing, latency and jitter figures here at the end",
+        help="write cycle count, timing, latency and jitter figures here at the end\n"
+        "(its folder must exist: checked before the run)",
     )  # fmt: skip
     parser.add_argument(
         "--dt", type=float, default=0.01, help="integration step (s), at most the control period"
@@ -105,8 +107,12 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--duration", type=float, default=100.0, help="run length (s), default 100")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random disturbance term")
     parser.add_argument(
-        "--truth-log", type=Path, metavar="FILE", help="write ground truth here (.csv or .npz)"
-    )
+        "--truth-log", type=Path, metavar="FILE",
+        help="write ground truth here, one row per period, streamed in batches as the run goes:\n"
+        ".arrows (Arrow IPC stream: pandas via pyarrow, polars.read_ipc_stream; a killed\n"
+        "run keeps all but its last half second), .csv (streamed too), or .npz (converted\n"
+        "at the end; FILE.partial.arrows until then). The folder must exist.",
+    )  # fmt: skip
     return parser
 
 
@@ -152,8 +158,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not (math.isfinite(args.dt) and args.dt > 0):
         parser.error("--dt must be positive")
-    if args.truth_log is not None and args.truth_log.suffix.lower() not in (".csv", ".npz"):
-        parser.error(f"--truth-log {args.truth_log}: use a .csv or .npz file name")
+    try:
+        if args.truth_log is not None:
+            check_suffix(args.truth_log, "--truth-log")
+    except ValueError as exc:
+        parser.error(str(exc))
     n = round(args.duration / args.dt)
     if n < 1:
         parser.error("--duration must be at least one --dt")
@@ -165,27 +174,36 @@ def main(argv: list[str] | None = None) -> int:
         if eta0 is None:
             eta0 = scenario_initial_eta(args.scenario) if args.scenario else [0.0] * 6
         state = plant.initial_state(eta=eta0)
+        # Every output path before the run, not after it with the run's data lost.
+        for flag, path in (("--truth-log", args.truth_log), ("--stats-json", args.stats_json)):
+            if path is not None:
+                check_output_path(path, flag)
     except (ParameterError, ValueError) as exc:
         print(f"auv-sim: error: {exc}", file=sys.stderr)
         return 2
     if args.open_loop is None:
         return _serve(args, params, dist, tuple(eta0), parser)
 
-    rows = np.empty((n + 1, TRUTH.size))
+    try:
+        log = open_truth_log(args.truth_log, dist, what="--truth-log")
+    except ValueError as exc:
+        print(f"auv-sim: error: {exc}", file=sys.stderr)
+        return 2
+    row = np.empty(TRUTH.size)
     wall0 = time.perf_counter()
     k = 0
     status = 0
     try:
         for k in range(n + 1):
             t = k * args.dt
-            row = rows[k]
-            row[TRUTH["t"]], row[TRUTH["tau_d"]] = t, dist.tau_d(t)
+            row[TRUTH["t"]] = t
             row[TRUTH["eta"]], row[TRUTH["nu"]] = state.eta, state.nu
             row[TRUTH["actuators"]] = state.actuators
             if k < n:
                 state = plant.step(state, args.open_loop, t, args.dt, params, dist)
             # the command applied over [t, t + dt], as the plant accepted it
             row[TRUTH["command"]] = state.command
+            log.append(row)  # its tau_d is filled in as the batch is written
         k = n + 1
     except KeyboardInterrupt:
         print(f"auv-sim: interrupted at t = {k * args.dt:.2f} s", file=sys.stderr)
@@ -194,9 +212,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"auv-sim: stopped at t = {k * args.dt:.2f} s: {exc}", file=sys.stderr)
         status = 1
     wall = time.perf_counter() - wall0
+    log.close()
     if args.truth_log is not None:
-        write_table(args.truth_log, rows[:k])
-        print(f"wrote {k} rows to {args.truth_log}")
+        print(f"wrote {log.rows} rows to {args.truth_log}")
     eta = state.eta
     print(
         f"t = {(k - 1) * args.dt:.2f} s  eta = [{', '.join(f'{v:.3f}' for v in eta)}]  "

@@ -8,7 +8,9 @@ has answered, a silence longer than ``stale_s`` of wall time puts the plant on t
 (zero thrust, rudder and moving masses centred) and the simulator carries on at wall-clock pace,
 one period per period, until the controller answers again. Real time: the same exchange paced
 by the wall clock; the last command is held, and goes to the safe output when it is older than
-``stale_s``. SIGINT and SIGTERM end the run cleanly; the truth log is written either way.
+``stale_s``. SIGINT and SIGTERM end the run cleanly and close the truth log; it is streamed
+in batches as the run goes (vehicle_sim/truthlog.py), so even a SIGKILL leaves all but its
+last half second.
 """
 
 from __future__ import annotations
@@ -37,10 +39,11 @@ from auv_core.link.codec import (
     us_of_ms,
 )
 from auv_core.link.endpoint import Address, Endpoint
+from auv_core.percentiles import Percentiles
 from auv_core.vehicle import VehicleParams
 from vehicle_sim import plant
 from vehicle_sim.disturbances import Disturbance
-from vehicle_sim.truthlog import TRUTH, write_table
+from vehicle_sim.truthlog import TRUTH, open_truth_log
 
 SAFE_COMMAND = np.zeros(4)
 SYSID, COMPID = 1, 200  # the simulated vehicle's hardware, not the autopilot (1/1)
@@ -73,9 +76,9 @@ class SimNode:
         self.n = round(cfg.duration_s / self.period)
         self.ep = Endpoint.listen(cfg.listen, sysid=SYSID, compid=COMPID)
         self.stop = False
-        self.rows: list[FloatArray] = []
-        self.latency: list[float] = []
-        self.period_err: list[float] = []
+        self.truth = open_truth_log(cfg.truth_log, cfg.disturbance)  # counts rows without a file
+        self.latency = Percentiles()
+        self.period_err = Percentiles()
         self.safe_events = 0
         self._last_hb = -math.inf
         self._first_reply: float | None = None  # lockstep timing starts at the first answer
@@ -140,7 +143,7 @@ class SimNode:
         row[TRUTH["t"]], row[TRUTH["command"]] = t, command
         row[TRUTH["eta"]], row[TRUTH["nu"]] = state.eta, state.nu
         row[TRUTH["actuators"]] = state.actuators
-        self.rows.append(row)
+        self.truth.append(row)
 
     def _step(self, k: int, state: plant.PlantState, command: FloatArray) -> plant.PlantState:
         t = k * self.period
@@ -221,7 +224,7 @@ class SimNode:
                 time.sleep(tick - now)
             published = time.monotonic()
             if k > 0:
-                self.period_err.append(published - tick)
+                self.period_err.append(abs(published - tick))
             t_ms = ms_of(k * self.period)
             t_us = us_of_ms(t_ms)
             self._publish(t_ms, state)
@@ -253,23 +256,20 @@ class SimNode:
         return state
 
     def _finish(self, state: plant.PlantState, wall: float, active: float) -> None:
-        t_final = len(self.rows) * self.period
-        if self.rows:
+        t_final = self.truth.rows * self.period
+        if self.truth.rows:
             self._record(t_final, state, state.command)
-        cycles = len(self.rows) - 1 if self.rows else 0
-        if self.cfg.truth_log is not None and self.rows:
-            table = np.array(self.rows)
-            table[:, TRUTH["tau_d"]] = self.cfg.disturbance.tau_d_series(table[:, TRUTH.index("t")])
-            write_table(self.cfg.truth_log, table)
+        cycles = self.truth.rows - 1 if self.truth.rows else 0
+        self.truth.close()
         stats = {
             "cycles": cycles,
             "simulated_s": cycles * self.period,
             "wall_s": wall,
             "cycle_us": active / cycles * 1e6 if cycles else None,
             "realtime_factor": cycles * self.period / active if active > 0 else None,
-            "latency_ms_p50": _pct(self.latency, 50),
-            "latency_ms_p99": _pct(self.latency, 99),
-            "period_jitter_ms_p99": _pct([abs(e) for e in self.period_err], 99),
+            "latency_ms_p50": self.latency.ms(50),
+            "latency_ms_p99": self.latency.ms(99),
+            "period_jitter_ms_p99": self.period_err.ms(99),
             "safe_events": self.safe_events,
             "clipped_commands": state.clipped_commands,
             "rejected_commands": state.rejected_commands,
@@ -284,7 +284,3 @@ class SimNode:
             flush=True,
         )
         self.ep.close()
-
-
-def _pct(values: list[float], q: float) -> float | None:
-    return float(np.percentile(values, q) * 1e3) if values else None

@@ -1,4 +1,10 @@
-"""Ground-truth log of a simulation run as plain data: CSV (with a header) or NPZ."""
+"""Ground-truth log of a simulation run, one row per control period, streamed as the run goes.
+
+The columns are :data:`COLUMNS` (by field, :data:`TRUTH`); the storage is
+:mod:`auv_core.tablelog`: an Arrow IPC stream (``.arrows``, crash-safe: a killed simulator
+loses at most its last half second), CSV, or NPZ (converted at the end). :func:`open_truth_log`
+is the writer the simulator appends to, :func:`read_table` the one reader of every format.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +13,10 @@ from pathlib import Path
 
 import numpy as np
 
-from auv_core.files import csv_text, npz_bytes, write_atomic
 from auv_core.kinematics import FloatArray
 from auv_core.layout import Layout
+from auv_core.tablelog import TableLog, read_columns
+from vehicle_sim.disturbances import Disturbance
 
 COLUMNS = (
     "t_s",
@@ -52,29 +59,25 @@ def field(table: Mapping[str, FloatArray], name: str) -> FloatArray:
     return table[names[0]] if len(names) == 1 else np.column_stack([table[c] for c in names])
 
 
-def write_table(path: Path, rows: FloatArray) -> None:
-    """Write ``rows`` (n, len(COLUMNS)) to ``path``; the suffix picks the format (.csv, .npz).
+def open_truth_log(
+    path: Path | None, disturbance: Disturbance | None = None, *, what: str = "truth log"
+) -> TableLog:
+    """The truth log to append rows (len(COLUMNS),) to, and close at the end of the run.
 
-    Written atomically (:func:`auv_core.files.write_atomic`): a reader never sees half a log.
+    ``disturbance`` fills the tau_d columns of each batch from its t column as it is written
+    (the rows leave them unset); without it the rows carry their own. ``path`` None counts the
+    rows and keeps none. OutputPathError at once if the file cannot be made.
     """
-    rows = np.asarray(rows, dtype=np.float64)
-    if rows.ndim != 2 or rows.shape[1] != len(COLUMNS):
-        raise ValueError(f"truth log rows must have shape (n, {len(COLUMNS)}), got {rows.shape}")
-    suffix = path.suffix.lower()
-    data: str | bytes
-    if suffix == ".npz":
-        data = npz_bytes({name: rows[:, i] for i, name in enumerate(COLUMNS)})
-    elif suffix == ".csv":
-        data = csv_text(rows, COLUMNS)
-    else:
-        raise ValueError(f"truth log {path}: use a .csv or .npz file name")
-    write_atomic(path, data)
+    prepare = None
+    if disturbance is not None:
+        dist = disturbance
+
+        def prepare(block: FloatArray) -> None:
+            block[:, TRUTH["tau_d"]] = dist.tau_d_series(block[:, TRUTH.index("t")])
+
+    return TableLog(path, COLUMNS, what=what, prepare=prepare)
 
 
 def read_table(path: Path) -> dict[str, FloatArray]:
-    """Read a truth log written by :func:`write_table` into named columns."""
-    if path.suffix.lower() == ".npz":
-        with np.load(path) as data:
-            return {name: np.asarray(data[name]) for name in COLUMNS}
-    rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return {name: rows[:, i] for i, name in enumerate(COLUMNS)}
+    """A truth log in any of its formats (a killed run's too) as named columns (n,)."""
+    return read_columns(path, COLUMNS)
