@@ -83,15 +83,24 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rerun recording id (to merge with the simulator's truth)")  # fmt: skip
     p.add_argument("--flight-log", type=Path, metavar="FILE",
                    help="write t, eta, eta_d, nu, nu_c, tau, commands, sliding variables and\n"
-                   "adaptive estimates here at the end (.npz or .csv)")  # fmt: skip
+                   "adaptive estimates here, one row per state, streamed in batches: .arrows\n"
+                   "(Arrow IPC stream: pandas via pyarrow, polars.read_ipc_stream; a killed\n"
+                   "run keeps all but its last half second), .csv (streamed too), or .npz\n"
+                   "(converted at the end; FILE.partial.arrows until then). The folder must\n"
+                   "exist.")  # fmt: skip
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.flight_log is not None and args.flight_log.suffix.lower() not in (".npz", ".csv"):
-        parser.error("--flight-log: use a .npz or .csv file name")
+    from auv_core.tablelog import check_output_path, check_suffix
+
+    if args.flight_log is not None:
+        try:
+            check_suffix(args.flight_log, "--flight-log")
+        except ValueError as exc:
+            parser.error(str(exc))
     if not 1 <= args.sysid <= 254:
         parser.error("--sysid must be in 1..254 (255 is a ground station's)")
     if not 0 < args.control_rate <= 1000:
@@ -107,6 +116,8 @@ def main(argv: list[str] | None = None) -> int:
     from controller_service.nominal import load_nominal_model
 
     try:
+        if args.flight_log is not None:  # before the run, not after it with its data lost
+            check_output_path(args.flight_log, "--flight-log")
         home = DEFAULT_HOME if args.home is None else _home(args.home)
         gains = load_gains(args.gains)
         model = load_nominal_model(args.model)

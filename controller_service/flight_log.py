@@ -1,9 +1,12 @@
 """The controller's flight log: one row per state answered, on disk and to the telemetry tap.
 
 A row is t, the state (eta, nu), the reference eta_d (NaN while nothing is followed) and the law's
-output row, laid out as :data:`FLIGHT_LOG`. The node collects the rows and writes them once, at
-the end of the run (NPZ of named arrays, or CSV with a header); ``auv-ground run`` reads them
-back with :func:`read_flight_log`.
+output row, laid out as :data:`FLIGHT_LOG`; on disk each slot is a column of :data:`COLUMNS`
+(``eta_0`` .. ``eta_5``, ...). The node appends the rows to :func:`open_flight_log` as it answers,
+and the log streams them to disk in batches (:mod:`auv_core.tablelog`): an Arrow IPC stream
+(``.arrows``, crash-safe: a killed controller loses at most its last half second), CSV, or NPZ
+(named arrays by field, converted at the end). :func:`read_flight_log` is the one reader,
+``auv-ground run`` and ``report`` read them back through it.
 """
 
 from __future__ import annotations
@@ -12,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from auv_core.files import csv_text, npz_bytes, write_atomic
 from auv_core.kinematics import FloatArray
 from auv_core.layout import Layout
+from auv_core.tablelog import TableLog, read_columns
 from controller_service.controller import OUTPUT
 from controller_service.telemetry import Tap
 
@@ -23,16 +26,26 @@ FLIGHT_LOG = Layout((("t", 1), ("eta", 6), ("eta_d", 6), ("nu", 6), *OUTPUT.fiel
 
 ROW_WIDTH = FLIGHT_LOG.size
 
+#: One column per slot: a field's own name if it is a scalar, else ``name_i``.
+COLUMNS = tuple(
+    col
+    for name, width in FLIGHT_LOG.items()
+    for col in ([name] if width == 1 else [f"{name}_{i}" for i in range(width)])
+)
+
+
+def open_flight_log(path: Path | None, *, what: str = "flight log") -> TableLog:
+    """The flight log to append rows (ROW_WIDTH,) to, and close at the end; ``path`` None
+    keeps nothing. OutputPathError at once if the file cannot be made."""
+    return TableLog(path, COLUMNS, what=what, npz_arrays=columns)
+
 
 def write_flight_log(path: Path, rows: FloatArray) -> None:
-    """Named arrays (NPZ) or one CSV with a header, written atomically."""
-    if path.suffix.lower() == ".csv":
-        header = []
-        for name, width in FLIGHT_LOG.items():
-            header += [name] if width == 1 else [f"{name}_{i}" for i in range(width)]
-        write_atomic(path, csv_text(rows, header))
-    else:
-        write_atomic(path, npz_bytes(columns(rows)))
+    """A whole table ``rows`` (n, ROW_WIDTH) to ``path`` in one go."""
+    log = open_flight_log(path)
+    for row in np.asarray(rows, dtype=np.float64).reshape(-1, ROW_WIDTH):
+        log.append(row)
+    log.close()
 
 
 def columns(rows: FloatArray) -> dict[str, FloatArray]:
@@ -41,13 +54,13 @@ def columns(rows: FloatArray) -> dict[str, FloatArray]:
 
 
 def read_flight_log(path: Path) -> dict[str, FloatArray]:
-    """The arrays of a flight log written by :func:`write_flight_log`."""
-    if path.suffix.lower() == ".csv":
-        rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    else:
+    """The arrays of FLIGHT_LOG ((n,) or (n, width)) from a flight log in any of its formats,
+    a killed run's included."""
+    if path.suffix.lower() == ".npz" and path.exists():
         with np.load(path) as data:
             return {name: np.asarray(data[name]) for name in FLIGHT_LOG}
-    return columns(rows)
+    table = read_columns(path, COLUMNS)
+    return columns(np.column_stack([table[c] for c in COLUMNS]).reshape(-1, ROW_WIDTH))
 
 
 def send_block(tap: Tap, run: str, rows: list[FloatArray]) -> None:

@@ -75,7 +75,7 @@ from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
 from controller_service.commands import command_result
 from controller_service.controller import N_OUT, OUTPUT
-from controller_service.flight_log import ROW_WIDTH, send_block, write_flight_log
+from controller_service.flight_log import open_flight_log, send_block
 from controller_service.mission_store import MissionStore, upload_refusal
 from controller_service.param_apply import LiveGains, limits_of
 from controller_service.streams import (
@@ -118,7 +118,7 @@ class ControllerNode:
         self.stop = False
         self._pending: dict[int, dict[str, Any]] = {}
         self._last_answer: tuple[int, Any] | None = None
-        self._rows: list[FloatArray] = []
+        self._log = open_flight_log(cfg.flight_log)  # streamed; nothing kept without a path
         self._row = np.zeros(N_OUT)
         self._last_hb = -math.inf
         self.invalid_states = 0
@@ -373,7 +373,7 @@ class ControllerNode:
         if self.cfg.flight_log is not None or self.tap.enabled:
             full = np.concatenate([[t_ms / 1000.0], state.eta, eta_d, state.nu, row])
             if self.cfg.flight_log is not None:
-                self._rows.append(full)
+                self._log.append(full)
             if self.tap.enabled:
                 self._tap_rows.append(full)
                 if self._tap_clock.due(t_ms / 1000.0):
@@ -401,9 +401,9 @@ class ControllerNode:
         if self.tap.enabled:
             self._send_block()
             self.tap.close()
+        self._log.close()
         if self.cfg.flight_log is not None:
-            write_flight_log(self.cfg.flight_log, np.array(self._rows).reshape(-1, ROW_WIDTH))
-            print(f"auv-controller: wrote {len(self._rows)} rows to {self.cfg.flight_log}",
+            print(f"auv-controller: wrote {self._log.rows} rows to {self.cfg.flight_log}",
                   file=self.log, flush=True)  # fmt: skip
         self.close()
 
