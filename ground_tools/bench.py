@@ -130,15 +130,16 @@ def _cores() -> int:
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
 
 
-def _rss_mb() -> float:
-    """Resident set size of this process now (MB), from /proc (Linux)."""
+def rss_mb(pid: int | str = "self") -> float:
+    """Resident set size of process ``pid`` (this one by default) now, MB, from /proc (Linux);
+    NaN where there is no /proc or the process has gone."""
+    import os
+
     try:
-        with open("/proc/self/statm", encoding="ascii") as fh:
+        with open(f"/proc/{pid}/statm", encoding="ascii") as fh:
             pages = int(fh.read().split()[1])
     except OSError:
         return float("nan")
-    import os
-
     return pages * os.sysconf("SC_PAGE_SIZE") / 1e6
 
 
@@ -211,8 +212,8 @@ def bench_closed_loop(*, duration_s: float = 1000.0, rss_duration_s: float = 10_
             samples[k] = time.perf_counter() - t0
         state = plant.step(state, out.command, t, 0.01, p, dist)
         if k == round(1000.0 / 0.01):
-            rss_start = _rss_mb()
-    rss_end = _rss_mb()
+            rss_start = rss_mb()
+    rss_end = rss_mb()
     return {
         "controller_step_us_p50": float(np.percentile(samples, 50) * 1e6),
         "controller_step_us_p99": float(np.percentile(samples, 99) * 1e6),
