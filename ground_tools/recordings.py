@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from auv_core.kinematics import FloatArray
+from auv_core.tablelog import SUFFIXES
 from controller_service.telemetry import (
     ACTUATORS,
     DISTURBANCES,
@@ -204,10 +205,19 @@ def _series_from_recording(path: Path) -> dict[str, dict[str, Any]]:
     return out
 
 
-def _series_from_npz(path: Path) -> dict[str, dict[str, Any]]:
-    """The same from the controller's flight log or a ``reproduce --out`` file."""
-    with np.load(path) as data:
-        arrays = {k: np.asarray(data[k]) for k in data.files}
+def _series_from_log(path: Path) -> dict[str, dict[str, Any]]:
+    """The same from the controller's flight log (any of its formats) or a ``reproduce --out``
+    file (an .npz with the same arrays, and tau_d)."""
+    if path.suffix.lower() == ".npz" and path.exists():
+        with np.load(path) as data:
+            arrays = {k: np.asarray(data[k]) for k in data.files}
+    else:
+        from controller_service.flight_log import read_flight_log
+
+        try:
+            arrays = read_flight_log(path)
+        except (OSError, ValueError) as exc:
+            raise RecordingError(f"{path}: not a flight log ({exc})") from None
     if "eta" not in arrays or "eta_d" not in arrays:
         raise RecordingError(f"{path}: not a flight log or a reproduce --out file")
     keep = np.all(np.isfinite(arrays["eta_d"]), axis=1)  # only what was followed
@@ -234,9 +244,10 @@ def _series_from_npz(path: Path) -> dict[str, dict[str, Any]]:
 def load_series(path: Path) -> dict[str, dict[str, Any]]:
     if path.suffix == ".rrd":
         return _series_from_recording(path)
-    if path.suffix == ".npz":
-        return _series_from_npz(path)
-    raise RecordingError(f"{path}: give a .rrd recording or an .npz log")
+    if path.suffix.lower() in SUFFIXES:
+        return _series_from_log(path)
+    raise RecordingError(f"{path}: give a .rrd recording or a flight log "
+                         f"({', '.join(SUFFIXES)})")  # fmt: skip
 
 
 def table(runs: dict[str, dict[str, Any]]) -> str:

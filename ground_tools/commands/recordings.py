@@ -32,7 +32,9 @@ def register(sub: Any) -> None:
         "--recover first rewrites a recording whose writer was killed (rerun rrd optimize).",
         formatter_class=argparse.RawTextHelpFormatter,
     )
-    rpt.add_argument("file", type=Path, metavar="FILE", help=".rrd, or .npz log")
+    rpt.add_argument("file", type=Path, metavar="FILE",
+                     help=".rrd, a flight log (.arrows, .arrow, .csv, .npz), or a reproduce\n"
+                     "--out .npz")  # fmt: skip
     rpt.add_argument("--plots", type=Path, metavar="DIR", help="write PNG figures here")
     rpt.add_argument("--recover", action="store_true", help="recover a killed run's .rrd first")
     rpt.set_defaults(func=_cmd_report)
