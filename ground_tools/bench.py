@@ -7,6 +7,7 @@ figures are fair even on a shared machine.
 from __future__ import annotations
 
 import json
+import math
 import statistics
 import time
 from collections.abc import Callable
@@ -79,10 +80,20 @@ def bench_plant(p: VehicleParams, *, repeats: int = 20000, duration_s: float = 1
     }
 
 
+#: Groups that run only when asked for by name (``--only``): they take a long time.
+ON_DEMAND = {"soak"}
+
+
 def run_bench(
-    *, json_path: Path | None, quick: bool = False, only: set[str] | None = None
+    *,
+    json_path: Path | None,
+    quick: bool = False,
+    only: set[str] | None = None,
+    soak_s: float | None = None,
 ) -> dict[str, Any]:
-    """Run every benchmark, print the figures, and write them to ``json_path``."""
+    """Run every benchmark (but the ON_DEMAND ones, unless in ``only``), print the figures,
+    and write them to ``json_path``. ``soak_s``: the soak's simulated length (default three
+    hours, ten minutes with ``quick``)."""
     p = load_vehicle_params()
     # Warm-up: compile (or load from the numba cache) before timing anything.
     plant.step(plant.initial_state(), _COMMAND, 0.0, 0.01, p, make_disturbance("none"))
@@ -105,12 +116,15 @@ def run_bench(
             realtime_s=3.0 if quick else 10.0,
         ),
         "sweep": lambda: bench_sweep(points=4 if quick else 8, rounds=1 if quick else 2),
+        "soak": lambda: bench_soak(
+            duration_s=soak_s if soak_s is not None else 600.0 if quick else SOAK_S
+        ),
     }
     unknown = set(only or ()) - set(groups)
     if unknown:
         raise ValueError(f"unknown benchmark group {sorted(unknown)}; known: {', '.join(groups)}")
     for name, fn in groups.items():
-        if only is None or name in only:
+        if (only is None and name not in ON_DEMAND) or (only is not None and name in only):
             results.update(fn())
     results["machine_cores"] = _cores()
     results["quick"] = quick
@@ -351,4 +365,128 @@ def bench_sweep(*, points: int = 8, rounds: int = 2, duration_s: float = 500.0) 
         "sweep_points_per_s": points / tn,
         "sweep_points_per_s_1_worker": points / t1,
         "sweep_parallel_efficiency": (t1 / tn) / workers,
+    }
+
+
+#: The soak's simulated length by default: three hours of lockstep.
+SOAK_S = 3 * 3600.0
+
+
+def bench_soak(*, duration_s: float = SOAK_S, window_s: float = 0.5) -> dict[str, Any]:
+    """A long lockstep run of the real processes with both logs on (Arrow streams).
+
+    soak_rss_growth_mb: the resident memory of the simulator plus the controller at the end
+    of the run against the start (after the first 10 %, the imports and first batches), and
+    each process's own. soak_cycles_per_s_start / _end: the median rate over ``window_s``
+    windows of wall time in the first and the last 10 % of simulated time, with the windows'
+    cycle time p50 and p90 (us); _end_vs_start is their ratio. The logs are read back at the
+    end: every row must be there.
+    """
+    import subprocess
+    import tempfile
+
+    from auv_core.link.codec import heartbeat
+    from auv_core.link.endpoint import Endpoint
+    from auv_core.trajectories import scenario_initial_eta
+    from controller_service.flight_log import read_flight_log
+    from ground_tools.run import (
+        GROUND_COMPID,
+        GROUND_SYSID,
+        exe,
+        free_udp_port,
+        same_core,
+        stop_process,
+        wait_ready,
+    )
+    from vehicle_sim.truthlog import read_table
+
+    rate_hz = 100.0
+    if not (math.isfinite(duration_s) and duration_s >= 60.0):
+        raise ValueError(f"a soak runs at least 60 simulated seconds, got {duration_s!r}")
+    samples: list[tuple[float, float, float, float]] = []  # (wall, sim t, rss sim, rss ctl)
+    with tempfile.TemporaryDirectory(prefix="auv-soak-") as tmp:
+        work = Path(tmp)
+        truth, flight = work / "truth.arrows", work / "flight.arrows"
+        sim_port, ground_port = free_udp_port(), free_udp_port()
+        eta0 = ",".join(repr(v) for v in scenario_initial_eta(2))
+        ctl_cmd = [exe("auv-controller"), "--vehicle", f"127.0.0.1:{sim_port}", "--ground",
+                   f"127.0.0.1:{ground_port}", "--scenario", "2", "--autostart",
+                   "--mission-store", "none", "--flight-log", str(flight)]  # fmt: skip
+        sim_cmd = [exe("auv-sim"), "--listen", f"127.0.0.1:{sim_port}", "--lockstep",
+                   "--scenario", "2", "--initial-state", eta0, "--seed", "1",
+                   "--duration", f"{duration_s:g}", "--truth-log", str(truth)]  # fmt: skip
+        pin = same_core()
+        with (work / "ctl.log").open("w") as ctl_out, (work / "sim.log").open("w") as sim_out:
+            ctl = subprocess.Popen(ctl_cmd, stdout=ctl_out, stderr=subprocess.STDOUT,
+                                   preexec_fn=pin)  # fmt: skip
+            ground = Endpoint.connect(("127.0.0.1", ground_port), sysid=GROUND_SYSID,
+                                      compid=GROUND_COMPID)  # fmt: skip
+            sim: subprocess.Popen[bytes] | None = None
+            try:
+                wait_ready(ctl, ground, work / "ctl.log")
+                sim = subprocess.Popen(sim_cmd, stdout=sim_out, stderr=subprocess.STDOUT,
+                                       preexec_fn=pin)  # fmt: skip
+                sim_t, next_sample, last_hello = 0.0, 0.0, 0.0
+                while sim.poll() is None:
+                    now = time.monotonic()
+                    if now - last_hello >= 1.0:
+                        ground.send(heartbeat(armed=False, state=4))
+                        last_hello = now
+                    for msg, _ in ground.poll(0.05):
+                        if msg.get_type() == "LOCAL_POSITION_NED":
+                            sim_t = max(sim_t, msg.time_boot_ms / 1000.0)
+                    if ctl.poll() is not None:
+                        raise RuntimeError(f"auv-controller exited with {ctl.returncode}")
+                    if sim_t > 0.0 and now >= next_sample:
+                        samples.append((now, sim_t, rss_mb(sim.pid), rss_mb(ctl.pid)))
+                        next_sample = now + window_s
+                if sim.returncode != 0:
+                    raise RuntimeError(f"auv-sim exited with {sim.returncode}")
+            finally:
+                ground.close()
+                for proc in (sim, ctl):
+                    if proc is not None:
+                        stop_process(proc, timeout=60.0)
+        rows = {"truth": len(read_table(truth)["t_s"]), "flight": len(read_flight_log(flight)["t"])}
+        sizes = {name: path.stat().st_size / 1e6 for name, path in (("truth", truth),
+                                                                   ("flight", flight))}  # fmt: skip
+    wall, t, rss_sim, rss_ctl = (np.array(col) for col in zip(*samples, strict=True))
+    # The last sample with both alive is the end; the first past 10 % is the start.
+    alive = np.isfinite(rss_sim) & np.isfinite(rss_ctl)
+    end = int(np.flatnonzero(alive)[-1])
+    start = int(np.flatnonzero(alive & (t >= 0.1 * duration_s))[0])
+    per_window = np.diff(t) * rate_hz / np.diff(wall)  # cycles per wall second, in time order
+    mid_t = 0.5 * (t[1:] + t[:-1])
+    if len(per_window) < 6:
+        raise RuntimeError(f"only {len(per_window)} windows of {window_s:g} s: soak for longer")
+    # The windows in the first and the last 10 % of simulated time (three at least).
+    first = per_window[: max(3, int(np.sum(mid_t <= 0.1 * duration_s)))]
+    last = per_window[-max(3, int(np.sum(mid_t >= 0.9 * duration_s))) :]
+
+    def cycle_us(rates: np.ndarray, q: float) -> float:
+        # The slow windows are the high percentiles of the cycle time.
+        return float(np.percentile(1e6 / rates, q))
+
+    growth_sim, growth_ctl = rss_sim[end] - rss_sim[start], rss_ctl[end] - rss_ctl[start]
+    c0, c1 = float(np.median(first)), float(np.median(last))
+    return {
+        "soak_simulated_s": duration_s,
+        "soak_wall_s": float(wall[-1] - wall[0]),
+        "soak_rss_window_s": float(t[end] - t[start]),
+        "soak_rss_growth_mb": float(growth_sim + growth_ctl),
+        "soak_rss_growth_mb_sim": float(growth_sim),
+        "soak_rss_growth_mb_controller": float(growth_ctl),
+        "soak_rss_start_mb_sim": float(rss_sim[start]),
+        "soak_rss_start_mb_controller": float(rss_ctl[start]),
+        "soak_cycles_per_s_start": c0,
+        "soak_cycles_per_s_end": c1,
+        "soak_cycles_per_s_end_vs_start": c1 / c0,
+        "soak_cycle_us_start_p50": cycle_us(first, 50),
+        "soak_cycle_us_start_p90": cycle_us(first, 90),
+        "soak_cycle_us_end_p50": cycle_us(last, 50),
+        "soak_cycle_us_end_p90": cycle_us(last, 90),
+        "soak_truth_rows": rows["truth"],
+        "soak_flight_rows": rows["flight"],
+        "soak_truth_log_mb": sizes["truth"],
+        "soak_flight_log_mb": sizes["flight"],
     }

@@ -20,12 +20,21 @@ def register(sub: Any) -> None:
     )
     bench.add_argument("--only", nargs="+", metavar="GROUP",
                        help="run only these groups: plant fractional mission_path closed_loop\n"
-                       "telemetry transport sweep")  # fmt: skip
+                       "telemetry transport sweep, and soak (only when named: a 3-hour\n"
+                       "simulated lockstep run of the processes with both logs on, memory\n"
+                       "and cycle rate at its start and end)")  # fmt: skip
+    bench.add_argument(
+        "--soak-duration",
+        type=float,
+        metavar="S",
+        help="the soak's simulated seconds (default 10800; 600 with --quick)",
+    )
     bench.set_defaults(func=_cmd_bench)
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
     from ground_tools.bench import run_bench
 
-    run_bench(json_path=args.json, quick=args.quick, only=set(args.only) if args.only else None)
+    run_bench(json_path=args.json, quick=args.quick, only=set(args.only) if args.only else None,
+              soak_s=args.soak_duration)  # fmt: skip
     return 0
