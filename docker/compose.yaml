@@ -36,7 +36,7 @@ services:
       - --control-rate
       - ${AUV_CONTROL_RATE:-100}
       - --truth-log
-      - /data/truth.npz
+      - /data/truth.arrows
     healthcheck:
       test: ["CMD", "auv-ground", "ping", "--connect", "127.0.0.1:14560", "--timeout", "5"]
       interval: 30s
@@ -72,7 +72,7 @@ services:
       - --rerun
       - connect:rerun+http://viewer:9876/proxy
       - --flight-log
-      - /data/flight.npz
+      - /data/flight.arrows
     ports:
       - ${AUV_BIND:-127.0.0.1}:${AUV_GROUND_PORT:-14550}:14550/udp
     depends_on:

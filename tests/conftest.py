@@ -349,7 +349,7 @@ class RecordingSession(Session):
 class PairSpec:
     """One controller + lockstep simulator pair: the extra arguments of each, and its directory.
 
-    Both get their ports; the simulator gets ``--lockstep`` and ``--truth-log truth.npz`` in
+    Both get their ports; the simulator gets ``--lockstep`` and ``--truth-log truth.arrows`` in
     ``workdir``, the controller ``--mission-store none``. ``prepare(pair)`` runs once the
     controller answers on its ground port and before the simulator starts: what it sets up (a
     mission uploaded, armed and started) then begins at the simulation's first state, the same
@@ -374,10 +374,10 @@ class Pair:
 
     @property
     def truth(self) -> Path:
-        return self.spec.workdir / "truth.npz"
+        return self.spec.workdir / "truth.arrows"
 
     def stop(self) -> None:
-        """Stop the simulator first (it writes its truth log on SIGTERM), then the controller."""
+        """Stop the simulator first (it closes its truth log on SIGTERM), then the controller."""
         if self._stopped:
             return
         for proc in (self.sim, self.ctl):

@@ -62,6 +62,14 @@ def test_sigkill_loses_at_most_a_second_of_either_log(
     if importlib.util.find_spec("pandas") is not None:
         frame = arrow.to_pandas()
         assert len(frame) == len(table["t_s"])
+    if importlib.util.find_spec("polars") is not None:
+        import polars
+
+        assert polars.read_ipc_stream(truth).height == len(table["t_s"])
+    # What the operator's tools make of the killed run's flight log.
+    from ground_tools.recordings import report
+
+    assert "MAE(total)" in report(flight, None)
 
 
 def _rss_mb_pair(sim: Proc, ctl: Controller) -> tuple[float, float]:
@@ -136,3 +144,145 @@ def test_flight_log_columns_cover_its_layout() -> None:
 
     assert len(FLIGHT_COLUMNS) == FLIGHT_LOG.size == len(set(FLIGHT_COLUMNS))
     assert FLIGHT_COLUMNS[:2] == ("t", "eta_0")
+
+
+# -- the streamed table, in-process -------------------------------------------------------------
+def _rows(n: int, width: int, seed: int = 0) -> np.ndarray:
+    rows = np.random.default_rng(seed).normal(size=(n, width)) * 10.0 ** np.arange(width)
+    rows[:, 0] = 0.01 * np.arange(n)  # the time column the batches are measured in
+    rows[3, 1:4] = (np.nan, np.inf, 5e-324)  # every float survives, as it is
+    return rows
+
+
+@pytest.mark.parametrize("suffix", [".arrows", ".arrow", ".csv", ".npz"])
+def test_every_format_round_trips_bit_for_bit(tmp_path: Path, suffix: str) -> None:
+    from auv_core.tablelog import TableLog, read_columns
+
+    names = [f"c{i}" for i in range(5)]
+    rows = _rows(1234, 5)
+    log = TableLog(tmp_path / f"log{suffix}", names)
+    for row in rows:
+        log.append(row)
+    log.close()
+    log.close()  # twice: nothing more
+    got = read_columns(tmp_path / f"log{suffix}", names)
+    for i, name in enumerate(names):
+        np.testing.assert_array_equal(got[name], rows[:, i], err_msg=name)
+    assert log.rows == len(rows)
+    assert [p.name for p in tmp_path.iterdir()] == [f"log{suffix}"]  # no partial file left
+
+
+def test_a_streamed_csv_is_the_csv_written_whole(tmp_path: Path) -> None:
+    from auv_core.files import csv_text
+    from auv_core.tablelog import TableLog
+
+    names = ["t", "a", "b", "c"]
+    rows = _rows(300, 4)
+    log = TableLog(tmp_path / "log.csv", names)
+    for row in rows:
+        log.append(row)
+    log.close()
+    assert (tmp_path / "log.csv").read_text() == csv_text(rows, names)
+
+
+def test_a_cut_arrow_stream_keeps_its_complete_batches(tmp_path: Path) -> None:
+    """What SIGKILL leaves, and worse: a stream with no end marker, cut inside a batch."""
+    from auv_core.tablelog import BATCH_S, TableLog, read_columns
+
+    path = tmp_path / "log.arrows"
+    rows = _rows(1000, 4)
+    log = TableLog(path, ["t", "a", "b", "c"])
+    sizes = []
+    for row in rows:
+        log.append(row)
+        sizes.append(path.stat().st_size)
+    # Never closed (the process died): every row up to the last written batch is there.
+    got = read_columns(path, ["t", "a", "b", "c"])
+    n = len(got["t"])
+    assert rows[-1, 0] - got["t"][-1] <= BATCH_S
+    np.testing.assert_array_equal(got["a"], rows[:n, 1])
+    # Cut in the middle of the last batch: the batches before it stand.
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) - 100])
+    cut = read_columns(path, ["t", "a", "b", "c"])
+    assert 0 < len(cut["t"]) < n
+    np.testing.assert_array_equal(cut["b"], rows[: len(cut["t"]), 2])
+    assert len(set(sizes)) > 10  # it was written as it went, batch by batch
+
+
+def test_a_killed_npz_log_is_read_from_its_partial_stream(tmp_path: Path) -> None:
+    from vehicle_sim.truthlog import open_truth_log
+
+    rows = _rows(500, len(COLUMNS))
+    log = open_truth_log(tmp_path / "truth.npz")
+    for row in rows:
+        log.append(row)
+    assert not (tmp_path / "truth.npz").exists()  # converted only at close
+    got = read_table(tmp_path / "truth.npz")  # from truth.npz.partial.arrows
+    assert 0 < len(got["t_s"]) < len(rows)
+    np.testing.assert_array_equal(got["x_m"], rows[: len(got["t_s"]), 1])
+    log.close()
+    assert [p.name for p in tmp_path.iterdir()] == ["truth.npz"]
+    np.testing.assert_array_equal(read_table(tmp_path / "truth.npz")["x_m"], rows[:, 1])
+
+
+def test_the_flight_log_keeps_its_arrays_by_field_in_every_format(tmp_path: Path) -> None:
+    from controller_service.flight_log import write_flight_log
+
+    rows = _rows(200, FLIGHT_LOG.size)
+    for suffix in (".npz", ".arrows", ".csv"):
+        write_flight_log(tmp_path / f"f{suffix}", rows)
+        got = read_flight_log(tmp_path / f"f{suffix}")
+        assert list(got) == list(FLIGHT_LOG)
+        for name, want in FLIGHT_LOG.split(rows).items():
+            np.testing.assert_array_equal(got[name], want, err_msg=f"{suffix} {name}")
+    with np.load(tmp_path / "f.npz") as data:  # the named arrays of the old format
+        assert data["eta"].shape == (200, 6) and data["t"].shape == (200,)
+
+
+def test_the_truth_log_fills_tau_d_from_its_time_column(tmp_path: Path) -> None:
+    from vehicle_sim.disturbances import make_disturbance
+    from vehicle_sim.truthlog import TRUTH, field, open_truth_log
+
+    dist = make_disturbance("scenario2", seed=4)
+    rows = _rows(700, TRUTH.size)
+    log = open_truth_log(tmp_path / "truth.arrows", dist)
+    for row in rows:
+        log.append(row)
+    log.close()
+    table = read_table(tmp_path / "truth.arrows")
+    want = np.array([dist.tau_d(t) for t in rows[:, TRUTH.index("t")]])
+    np.testing.assert_array_equal(field(table, "tau_d"), want)
+
+
+def test_no_path_keeps_no_rows() -> None:
+    from auv_core.tablelog import TableLog
+
+    log = TableLog(None, ["t", "x"])
+    for k in range(10_000):
+        log.append(np.array([0.01 * k, 1.0]))
+    assert log.rows == 10_000
+    assert not hasattr(log, "_buf")  # not even one batch is held
+    log.close()
+    with pytest.raises(ValueError, match="closed"):
+        log.append(np.array([0.0, 0.0]))
+
+
+def test_running_percentiles_match_numpy_within_their_bins() -> None:
+    from auv_core.percentiles import Percentiles
+
+    rng = np.random.default_rng(7)
+    values = np.concatenate([rng.lognormal(-7.0, 1.0, 20_000), [0.0, 2e-3, 5.0]])
+    acc = Percentiles()
+    assert acc.percentile(50) is None
+    for v in values:
+        acc.append(float(v))
+    for q in (0, 1, 50, 90, 99, 99.9, 100):
+        exact = float(np.percentile(values, q))
+        got = acc.percentile(q)
+        assert got is not None
+        assert got == pytest.approx(exact, rel=1e-3, abs=1e-7), q
+    assert acc.ms(100) == pytest.approx(5e3)
+    for bad in (-1e-3, float("nan")):
+        with pytest.raises(ValueError):
+            acc.append(bad)
