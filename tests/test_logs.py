@@ -72,6 +72,21 @@ def test_sigkill_loses_at_most_a_second_of_either_log(
     assert "MAE(total)" in report(flight, None)
 
 
+def test_a_controller_that_lost_its_vehicle_has_logged_every_state_it_answered(
+    processes: Processes, tmp_path: Path
+) -> None:
+    """Once the link is lost no row is coming: the rows held are written, not kept back."""
+    flight = tmp_path / "flight.arrows"
+    sim, ctl = _pair(processes, ctl=("--flight-log", str(flight)))
+    reached = wait_sim_time(ctl.address, 5.0)
+    sim.signal(signal.SIGSTOP)
+    last = wait_sim_time(ctl.address, reached - 0.005)  # the state it answered last, or before
+    sim.kill()
+    ctl.wait_log("vehicle link lost", timeout=30.0)
+    ctl.kill()
+    assert read_flight_log(flight)["t"][-1] >= last
+
+
 def _rss_mb_pair(sim: Proc, ctl: Controller) -> tuple[float, float]:
     return rss_mb(sim.pid), rss_mb(ctl.pid)
 
@@ -136,6 +151,13 @@ def test_open_loop_output_path_is_checked_before_the_run(tmp_path: Path) -> None
     assert res.returncode == 2, res.stderr
     assert "--truth-log" in res.stderr and "Traceback" not in res.stderr, res.stderr
     assert "wrote" not in res.stdout  # refused before the run, not after it
+
+
+@pytest.mark.parametrize("duration", ["nan", "inf", "-inf"])
+def test_a_duration_that_is_not_a_number_of_seconds_is_a_clear_error(duration: str) -> None:
+    res = run_program("auv-sim", "--listen", "127.0.0.1:0", f"--duration={duration}")
+    assert res.returncode == 2, res.stderr
+    assert "--duration must be a finite number" in res.stderr and "Traceback" not in res.stderr
 
 
 def test_flight_log_columns_cover_its_layout() -> None:

@@ -163,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
             check_suffix(args.truth_log, "--truth-log")
     except ValueError as exc:
         parser.error(str(exc))
+    if not math.isfinite(args.duration):
+        parser.error(f"--duration must be a finite number of seconds, got {args.duration!r}")
     n = round(args.duration / args.dt)
     if n < 1:
         parser.error("--duration must be at least one --dt")
