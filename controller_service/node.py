@@ -240,6 +240,7 @@ class ControllerNode:
             if self.watchdog.check(time.monotonic()):
                 self.say("vehicle link lost: no state for "
                          f"{self.cfg.link_timeout_s:g} s", severity=2)  # fmt: skip
+                self._log.flush()  # no row is coming: the ones held go to disk now
 
     # -- ground link ----------------------------------------------------------------------------
     def _ground_message(self, msg: Any, addr: Address) -> None:
