@@ -177,13 +177,17 @@ class TableLog:
         else:
             import pyarrow as pa
 
-            cols = np.ascontiguousarray(block.T)
+            cols = np.ascontiguousarray(block.T)  # pa.array of each row of it: no copy
             batch = pa.RecordBatch.from_arrays([pa.array(c) for c in cols], schema=self._schema)
-            self._write(self._fd, batch.serialize().to_pybytes())
+            # malloc's heap, which reuses the same few blocks batch after batch: Arrow's default
+            # pool (mimalloc) holds on to pages, a step in the resident memory now and then.
+            self._write(self._fd, batch.serialize(memory_pool=pa.system_memory_pool()))
         self._n = 0
 
     @staticmethod
-    def _write(fd: int, data: bytes) -> None:
+    def _write(fd: int, data: Any) -> None:
+        """``data`` (bytes, or an Arrow buffer) to ``fd``: one write() unless the kernel
+        takes less, which a regular file does only when the disk is full."""
         view = memoryview(data)
         while view:
             view = view[os.write(fd, view) :]

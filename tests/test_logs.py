@@ -103,10 +103,11 @@ def test_memory_stays_flat_over_a_long_lockstep_run(
     sim_args: tuple[str, ...] = ("--truth-log", str(tmp_path / "truth.arrows")) if logs else ()
     ctl_args: tuple[str, ...] = ("--flight-log", str(tmp_path / "flight.arrows")) if logs else ()
     sim, ctl = _pair(processes, sim=sim_args, ctl=ctl_args)
-    # Past the start (imports, first batches, allocator warm-up), then a long stretch.
-    t1 = wait_sim_time(ctl.address, 100.0)
+    # Past the start (imports, first batches, allocator warm-up), then a long stretch: the old
+    # code's growth is linear, what an allocator takes once now and then is not.
+    t1 = wait_sim_time(ctl.address, 200.0)
     before = _rss_mb_pair(sim, ctl)
-    t2 = wait_sim_time(ctl.address, t1 + 600.0, timeout=600.0)
+    t2 = wait_sim_time(ctl.address, t1 + 1000.0, timeout=600.0)
     after = _rss_mb_pair(sim, ctl)
     sim.check_alive()
     ctl.check_alive()
