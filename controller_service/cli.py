@@ -92,15 +92,24 @@ def build_parser() -> argparse.ArgumentParser:
                    "station. See the README, 'Exposing the ground port safely'.")  # fmt: skip
     p.add_argument("--flight-log", type=Path, metavar="FILE",
                    help="write t, eta, eta_d, nu, nu_c, tau, commands, sliding variables and\n"
-                   "adaptive estimates here at the end (.npz or .csv)")  # fmt: skip
+                   "adaptive estimates here, one row per state, streamed in batches: .arrows\n"
+                   "(Arrow IPC stream: pandas via pyarrow, polars.read_ipc_stream; a killed\n"
+                   "run keeps all but its last half second), .csv (streamed too), or .npz\n"
+                   "(converted at the end; FILE.partial.arrows until then). The folder must\n"
+                   "exist.")  # fmt: skip
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if args.flight_log is not None and args.flight_log.suffix.lower() not in (".npz", ".csv"):
-        parser.error("--flight-log: use a .npz or .csv file name")
+    from auv_core.tablelog import check_output_path, check_suffix
+
+    if args.flight_log is not None:
+        try:
+            check_suffix(args.flight_log, "--flight-log")
+        except ValueError as exc:
+            parser.error(str(exc))
     if abs(1000.0 / args.control_rate - round(1000.0 / args.control_rate)) > 1e-9:
         parser.error("--control-rate must give a whole number of milliseconds (time_boot_ms)")
     from auv_core.link.endpoint import parse_address
@@ -113,6 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     from controller_service.nominal import load_nominal_model
 
     try:
+        if args.flight_log is not None:  # before the run, not after it with its data lost
+            check_output_path(args.flight_log, "--flight-log")
         home = DEFAULT_HOME if args.home is None else _home(args.home)
         signing_key = load_key(args.signing_key) if args.signing_key is not None else None
         gains = load_gains(args.gains)
