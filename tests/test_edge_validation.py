@@ -231,7 +231,8 @@ def test_an_unreadable_store_boots_with_no_mission_and_says_why(
 
 # -- finding 8 (arguments): every numeric option of both programs ---------------------------------
 SIM_BAD = [
-    ("--duration", "nan"), ("--duration", "inf"), ("--duration", "-1"), ("--duration", "0"),
+    ("--duration", "nan"), ("--duration", "inf"), ("--duration", "-inf"), ("--duration", "-1"),
+    ("--duration", "0"),
     ("--dt", "nan"), ("--dt", "inf"), ("--dt", "-0.01"), ("--dt", "0"),
     ("--control-rate", "nan"), ("--control-rate", "inf"), ("--control-rate", "0"),
     ("--control-rate", "-100"), ("--seed", "-1"), ("--seed", "1.5"), ("--seed", "nan"),

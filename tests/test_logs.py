@@ -154,13 +154,6 @@ def test_open_loop_output_path_is_checked_before_the_run(tmp_path: Path) -> None
     assert "wrote" not in res.stdout  # refused before the run, not after it
 
 
-@pytest.mark.parametrize("duration", ["nan", "inf", "-inf"])
-def test_a_duration_that_is_not_a_number_of_seconds_is_a_clear_error(duration: str) -> None:
-    res = run_program("auv-sim", "--listen", "127.0.0.1:0", f"--duration={duration}")
-    assert res.returncode == 2, res.stderr
-    assert "--duration must be a finite number" in res.stderr and "Traceback" not in res.stderr
-
-
 def test_flight_log_columns_cover_its_layout() -> None:
     """Every slot of FLIGHT_LOG has its column in a flat log (pandas, polars see them)."""
     from controller_service.flight_log import COLUMNS as FLIGHT_COLUMNS
