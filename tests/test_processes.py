@@ -62,6 +62,27 @@ def _pair(processes: Processes, tmp_path: Path, *extra_sim: str) -> tuple[Proc, 
     return sim, ctl
 
 
+def _watch_as_a_new_controller(sim_port: int, advance_s: float) -> None:
+    """Say hello to the simulator as a controller would (it serves one controller session, and
+    takes a new one once the old has been silent for its release time) until its states have
+    advanced by ``advance_s`` of simulated time; never answer them."""
+    ep = Endpoint.connect((HOST, sim_port), sysid=1, compid=1)
+    try:
+        deadline = time.monotonic() + scale(60.0)
+        first, last, hello = None, -1.0, 0.0
+        while (first is None or last < first + advance_s) and time.monotonic() < deadline:
+            if time.monotonic() - hello >= 0.2:
+                hello = time.monotonic()
+                ep.send(heartbeat(armed=False, state=4))
+            for msg, _ in ep.poll(0.05):
+                if msg.get_type() == "LOCAL_POSITION_NED":
+                    last = msg.time_boot_ms / 1000.0
+                    first = last if first is None else first
+        assert first is not None and last >= first + advance_s, (first, last)
+    finally:
+        ep.close()
+
+
 @pytest.mark.parametrize("mode", ["--lockstep", "--realtime"])
 def test_killing_the_controller_puts_the_vehicle_on_the_safe_output(
     processes: Processes, tmp_path: Path, mode: str
@@ -75,9 +96,8 @@ def test_killing_the_controller_puts_the_vehicle_on_the_safe_output(
     # 0.5 s of silence, plus the time for the line to reach the log on a busy machine.
     assert time.monotonic() - killed < scale(3.0)
     # The simulator carries on with the safe output, one period per period of wall time; its
-    # own states (it streams them to whoever says hello) show how far.
-    since = wait_sim_time(f"{HOST}:{ctl.vehicle_port}", 0.0)
-    wait_sim_time(f"{HOST}:{ctl.vehicle_port}", since + 0.3)
+    # own states show how far, to a controller that says hello once the dead one is released.
+    _watch_as_a_new_controller(ctl.vehicle_port, 0.3)
     sim.signal(signal.SIGTERM)
     assert sim.wait() == 0
     truth = read_table(tmp_path / "truth.npz")  # written completely on SIGTERM

@@ -83,6 +83,16 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="HOST:PORT",
         help="vehicle link address (default 127.0.0.1:14560)",
     )
+    parser.add_argument(
+        "--controller", metavar="HOST:PORT",
+        help="serve only the controller sending from this address (default: the first that\n"
+        "says hello: a HEARTBEAT of a submarine autopilot, component 1); every other sender\n"
+        "is ignored and counted",
+    )  # fmt: skip
+    parser.add_argument(
+        "--controller-sysid", type=int, metavar="N",
+        help="serve only a controller with this MAVLink system id (1-255)",
+    )  # fmt: skip
     timing = parser.add_mutually_exclusive_group()
     timing.add_argument(
         "--lockstep", dest="lockstep", action="store_true", default=True,
@@ -127,6 +137,7 @@ def _serve(
         parser.error("--dt must not exceed the control period 1/--control-rate")
     try:
         listen = parse_address(args.listen)
+        controller = None if args.controller is None else parse_address(args.controller)
         node = SimNode(
             SimConfig(
                 listen=listen,
@@ -139,6 +150,8 @@ def _serve(
                 duration_s=args.duration,
                 truth_log=args.truth_log,
                 stats_json=args.stats_json,
+                controller=controller,
+                controller_sysid=args.controller_sysid,
             )
         )
     except (ValueError, OSError) as exc:
@@ -182,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
             row[TRUTH["t"]], row[TRUTH["tau_d"]] = t, dist.tau_d(t)
             row[TRUTH["eta"]], row[TRUTH["nu"]] = state.eta, state.nu
             row[TRUTH["actuators"]] = state.actuators
+            row[TRUTH["cmd_state_t"]] = np.nan  # open loop: no reply to any state
             if k < n:
                 state = plant.step(state, args.open_loop, t, args.dt, params, dist)
             # the command applied over [t, t + dt], as the plant accepted it

@@ -9,12 +9,27 @@ has answered, a silence longer than ``stale_s`` of wall time puts the plant on t
 one period per period, until the controller answers again. Real time: the same exchange paced
 by the wall clock; the last command is held, and goes to the safe output when it is older than
 ``stale_s``. SIGINT and SIGTERM end the run cleanly; the truth log is written either way.
+
+One controller session (auv_core/link/binding.py): the simulator serves the sender of the first
+valid hello (a controller's HEARTBEAT), or only the one configured (``controller``,
+``controller_sysid``); it sends states, heartbeats and STATUSTEXT to that peer alone and
+applies only its commands. Every other sender is ignored and counted (``--stats-json``, and a
+line on stderr every few seconds while it goes on). A bound controller silent for
+``rebind_s`` is released, so that a restarted one can take the vehicle back.
+
+Late replies (real time): the command applied over a period is the newest reply received by
+the end of it that answers a tick not older than the last one applied; a reply that misses its
+own period is applied over the next one (counted, ``late_replies``) rather than thrown away.
+The truth log's ``cmd_state_t`` says which state each applied command answered (NaN: the safe
+output), so its age is ``t - cmd_state_t``. Each run announces itself with a session number
+in its HEARTBEAT (``custom_mode``), so that a controller can tell a restarted simulator.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import secrets
 import signal
 import sys
 import time
@@ -27,6 +42,7 @@ import numpy as np
 
 from auv_core.files import write_atomic
 from auv_core.kinematics import FloatArray, SingularAttitudeError
+from auv_core.link.binding import PeerBinding
 from auv_core.link.codec import (
     StateSample,
     decode_command,
@@ -61,6 +77,9 @@ class SimConfig:
     stats_json: Path | None = None
     resend_s: float = 0.05
     stale_s: float = 0.5
+    controller: Address | None = None  # the one controller address to serve, if configured
+    controller_sysid: int | None = None  # the one controller system id to serve, if configured
+    rebind_s: float = 3.0  # a bound controller silent this long may be replaced
 
 
 class SimNode:
@@ -71,18 +90,44 @@ class SimNode:
         self.log = log
         self.period = 1.0 / cfg.control_rate_hz
         self.n = round(cfg.duration_s / self.period)
+        self.binding = PeerBinding(address=cfg.controller, sysid=cfg.controller_sysid,
+                                   release_s=cfg.rebind_s)  # fmt: skip
         self.ep = Endpoint.listen(cfg.listen, sysid=SYSID, compid=COMPID)
+        self.session = secrets.randbelow(2**31 - 1) + 1  # told in every HEARTBEAT
         self.stop = False
         self.rows: list[FloatArray] = []
         self.latency: list[float] = []
         self.period_err: list[float] = []
         self.safe_events = 0
+        self.late_replies = 0  # applied one period or more after the state they answer
+        self.superseded_replies = 0  # a newer reply came before they could be applied
+        self._answered = math.nan  # the state time the command being applied answered
         self._last_hb = -math.inf
+        self._ignored_said = (0, -math.inf)  # (count, wall time) of the last stderr line
         self._first_reply: float | None = None  # lockstep timing starts at the first answer
 
     def say(self, text: str) -> None:
         print(f"auv-sim: {text}", file=self.log, flush=True)
-        self.ep.send(statustext(text[:50]))
+        self._send([statustext(text[:50])])
+
+    def _send(self, msgs: list[Any]) -> None:
+        """To the bound controller only: a stranger is sent nothing."""
+        if self.binding.bound is not None:
+            self.ep.send_many(msgs, to=self.binding.bound)
+
+    def _poll(self, timeout: float) -> list[Any]:
+        """The bound controller's messages among those arriving within ``timeout``."""
+        mine = []
+        for msg, addr in self.ep.poll(timeout):
+            if self.binding.admit(msg, addr, time.monotonic()):
+                mine.append(msg)
+                if self.binding.changed:
+                    self._last_hb = -math.inf  # greet it at once, before any state
+                    print(f"auv-sim: controller session {self.binding.describe()}",
+                          file=self.log, flush=True)  # fmt: skip
+        if self.binding.ignored:
+            self._report_ignored(time.monotonic())
+        return mine
 
     def _signal(self, signum: int, frame: FrameType | None) -> None:
         del frame
@@ -92,23 +137,34 @@ class SimNode:
     def _heartbeat(self, now: float) -> None:
         if now - self._last_hb >= 1.0:
             self._last_hb = now
-            # A peer silent for 10 s (a health check that asked once) is no longer sent to;
-            # the controller's own heartbeat keeps it heard.
+            # Parsers of senders silent for 10 s are dropped (nothing is sent to them anyway).
             self.ep.forget_silent(now, 10.0)
-            self.ep.send(heartbeat(armed=False, state=MAV_STATE_ACTIVE))
+            self._send([heartbeat(armed=False, state=MAV_STATE_ACTIVE, custom_mode=self.session)])
+
+    def _report_ignored(self, now: float, every_s: float = 5.0) -> None:
+        """A line on stderr, at most every ``every_s``, while other senders are being ignored."""
+        count, said = self._ignored_said
+        if self.binding.ignored != count and now - said >= every_s:
+            self._ignored_said = (self.binding.ignored, now)
+            print(f"auv-sim: ignored {self.binding.ignored} messages from "
+                  f"{len(self.binding.strangers)} senders other than the controller session "
+                  f"{self.binding.describe()}", file=self.log, flush=True)  # fmt: skip
 
     def _publish(self, t_ms: int, state: plant.PlantState) -> None:
-        self.ep.send_many(list(encode_state(StateSample(t_ms, state.eta, state.nu))))
+        self._send(list(encode_state(StateSample(t_ms, state.eta, state.nu))))
+
+    def _replies(self, timeout: float) -> list[tuple[int, FloatArray]]:
+        """Poll once for up to ``timeout``: the bound controller's commands (tick echoed in
+        microseconds, command), in arrival order."""
+        return [
+            (cmd.t_us, cmd.command)
+            for cmd in (decode_command(m) for m in self._poll(timeout)
+                        if m.get_type() == "HIL_ACTUATOR_CONTROLS")
+        ]  # fmt: skip
 
     def _reply_for(self, t_us: int, timeout: float) -> FloatArray | None:
         """Poll once for up to ``timeout``; the command echoing ``t_us``, if it came."""
-        found = None
-        for msg, _addr in self.ep.poll(timeout):
-            if msg.get_type() == "HIL_ACTUATOR_CONTROLS" and found is None:
-                cmd = decode_command(msg)
-                if cmd.t_us == t_us:
-                    found = cmd.command
-        return found
+        return next((c for t, c in self._replies(timeout) if t == t_us), None)
 
     def run(self) -> int:
         signal.signal(signal.SIGINT, self._signal)
@@ -138,12 +194,18 @@ class SimNode:
     def _record(self, t: float, state: plant.PlantState, command: FloatArray) -> None:
         row = np.empty(TRUTH.size)
         row[TRUTH["t"]], row[TRUTH["command"]] = t, command
+        row[TRUTH["cmd_state_t"]] = self._answered
         row[TRUTH["eta"]], row[TRUTH["nu"]] = state.eta, state.nu
         row[TRUTH["actuators"]] = state.actuators
         self.rows.append(row)
 
-    def _step(self, k: int, state: plant.PlantState, command: FloatArray) -> plant.PlantState:
+    def _step(
+        self, k: int, state: plant.PlantState, command: FloatArray, answered: float
+    ) -> plant.PlantState:
+        """Step period ``k`` under ``command``, which answered the state at ``answered`` (s;
+        NaN for the safe output)."""
         t = k * self.period
+        self._answered = answered
         nxt = plant.step(state, command, t, self.period, self.cfg.params, self.cfg.disturbance,
                          max_substep=self.cfg.dt)  # fmt: skip
         self._record(t, state, nxt.command)
@@ -197,58 +259,73 @@ class SimNode:
                     last_send = now
             if command is None:
                 break
-            state = self._step(k, state, command)
+            state = self._step(k, state, command, math.nan if safe else k * self.period)
             k += 1
         return state
 
     def _realtime(self, state: plant.PlantState) -> plant.PlantState:
-        command = SAFE_COMMAND
+        command, answered = SAFE_COMMAND, math.nan  # held, and the state time it answered
+        applied_us = -1  # the newest tick whose reply has been applied: older ones are spent
         last_cmd = -math.inf
         stale = True
         # The clock starts when a controller has said hello (its heartbeat tells where to send).
         waiting_said = time.monotonic()
-        while not self.ep.peers and not self.stop:
-            self.ep.poll(0.05)
+        while self.binding.bound is None and not self.stop:
+            self._poll(0.05)
             if time.monotonic() - waiting_said > 5.0:
                 waiting_said = time.monotonic()
                 print("auv-sim: waiting for a controller", file=self.log, flush=True)
         start = time.monotonic()
+        published: dict[int, float] = {}  # tick (us) -> wall time, for the latency
         k = 0
         while k < self.n and not self.stop:
             tick = start + k * self.period
             now = time.monotonic()
             if now < tick:
                 time.sleep(tick - now)
-            published = time.monotonic()
             if k > 0:
-                self.period_err.append(published - tick)
+                self.period_err.append(time.monotonic() - tick)
             t_ms = ms_of(k * self.period)
             t_us = us_of_ms(t_ms)
             self._publish(t_ms, state)
-            got = False
-            while not self.stop:
-                remaining = start + (k + 1) * self.period - time.monotonic()
+            published[t_us] = time.monotonic()
+            if len(published) > 256:
+                del published[next(iter(published))]
+            # The newest reply by the end of this period that answers a tick after the last
+            # one applied: this period's own, or a late one for an earlier tick.
+            newest: tuple[int, FloatArray, float] | None = None
+            end = start + (k + 1) * self.period
+            while not self.stop and (newest is None or newest[0] < t_us):
+                remaining = end - time.monotonic()
                 if remaining <= 0:
                     break
-                reply = self._reply_for(t_us, remaining) if not got else None
-                if reply is not None:
-                    got = True
-                    self.latency.append(time.monotonic() - published)
-                    command, last_cmd = reply, time.monotonic()
-                    if stale and k > 0:
-                        self.say(f"commands resumed at t = {k * self.period:.2f} s")
-                    stale = False
-                if got:
-                    # Keep the link serviced (heartbeats, stray messages) until the tick.
-                    self.ep.poll(max(0.0, start + (k + 1) * self.period - time.monotonic()))
-                    break
+                for t_r, reply in self._replies(remaining):
+                    if not applied_us < t_r <= t_us or (newest is not None and t_r <= newest[0]):
+                        continue  # spent, a duplicate, or not a tick published yet
+                    arrived = time.monotonic()
+                    if newest is not None:
+                        self.superseded_replies += 1
+                    newest = (t_r, reply, arrived)
+                    self.latency.append(arrived - published.get(t_r, arrived))
+            if newest is not None and newest[0] == t_us:
+                # Keep the link serviced (heartbeats, stray messages) until the tick.
+                self._poll(max(0.0, end - time.monotonic()))
             now = time.monotonic()
             self._heartbeat(now)
+            if newest is not None:
+                applied_us, command, last_cmd = newest
+                answered = applied_us / 1e6
+                if applied_us < t_us:
+                    self.late_replies += 1
+                if stale and k > 0:
+                    self.say(f"commands resumed at t = {k * self.period:.2f} s")
+                stale = False
             if not stale and now - last_cmd > self.cfg.stale_s:
                 stale = True
                 self.safe_events += 1
                 self.say(f"commands stale for {self.cfg.stale_s:g} s: safe output")
-            state = self._step(k, state, SAFE_COMMAND if stale else command)
+            state = self._step(k, state, SAFE_COMMAND if stale else command,
+                               math.nan if stale else answered)  # fmt: skip
             k += 1
         return state
 
@@ -273,13 +350,20 @@ class SimNode:
             "safe_events": self.safe_events,
             "clipped_commands": state.clipped_commands,
             "rejected_commands": state.rejected_commands,
+            "late_replies": self.late_replies,
+            "superseded_replies": self.superseded_replies,
+            "controller": self.binding.describe(),
+            "ignored_messages": self.binding.ignored,
+            "ignored_senders": len(self.binding.strangers),
         }
         if self.cfg.stats_json is not None:
             write_atomic(self.cfg.stats_json, json.dumps(stats, indent=2) + "\n")
         print(
             f"auv-sim: done: {cycles} cycles, {cycles * self.period:.2f} s simulated in "
             f"{wall:.2f} s wall; commands clipped {state.clipped_commands}, rejected "
-            f"{state.rejected_commands}; safe-output events {self.safe_events}",
+            f"{state.rejected_commands}; safe-output events {self.safe_events}; late replies "
+            f"applied {self.late_replies}; ignored {self.binding.ignored} messages from "
+            f"{len(self.binding.strangers)} other senders",
             file=self.log,
             flush=True,
         )

@@ -39,11 +39,15 @@ COLUMNS = (
     "tau_d_K_Nm",
     "tau_d_M_Nm",
     "tau_d_N_Nm",
+    "cmd_state_t_s",
 )
 #: A row of the log by field: t, the plant state (eta, nu and the actuator positions thrust,
 #: rudder, shifter, roll masses), the command the plant applied over [t, t + dt], and the
-#: disturbance it felt at t; COLUMNS name its slots one by one.
-TRUTH = Layout((("t", 1), ("eta", 6), ("nu", 6), ("actuators", 4), ("command", 4), ("tau_d", 6)))
+#: disturbance it felt at t, and the time of the state that command answered (the vehicle
+#: link's reply it came from; NaN for the safe output or open loop: t - cmd_state_t is its age
+#: when applied); COLUMNS name its slots one by one.
+TRUTH = Layout((("t", 1), ("eta", 6), ("nu", 6), ("actuators", 4), ("command", 4), ("tau_d", 6),
+                ("cmd_state_t", 1)))  # fmt: skip
 
 
 def field(table: Mapping[str, FloatArray], name: str) -> FloatArray:
