@@ -355,6 +355,26 @@ class Autopilot:
             self._enter(Mode.MISSION)
         return ACCEPTED
 
+    def new_session(self) -> None:
+        """The simulator started again (its time went back): nothing of the old reference holds.
+
+        A mission holds where the vehicle is and keeps its progress (the current item): its
+        reference would otherwise jump back to wherever its clock stood at the new time, and
+        the operator resumes it with a mission start. A hold orbit starts afresh from where
+        the vehicle is; a ``--scenario`` reference, a function of simulated time from the
+        first state, starts again with the new run.
+        """
+        if not self.following:
+            return
+        if self.mode == Mode.MISSION and self.scenario is None:
+            self._say(f"simulator restarted: holding, mission paused at item {self.current}; "
+                      "start the mission to resume", WARNING)  # fmt: skip
+            self._enter(Mode.HOLD)
+            return
+        what = "hold orbit" if self.mode == Mode.HOLD else "scenario reference"
+        self._say(f"simulator restarted: {what} started again", WARNING)
+        self._enter(self.mode)
+
     def _enter(self, mode: Mode) -> None:
         self.mode = mode
         self._active = None

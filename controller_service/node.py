@@ -2,8 +2,18 @@
 
 Vehicle link: it sends HEARTBEAT to the simulator (so the simulator learns where to answer), and
 for every state (ATTITUDE + LOCAL_POSITION_NED with the same time_boot_ms) it sends exactly one
-HIL_ACTUATOR_CONTROLS echoing that time. A state it has already answered (a resend) gets the
-same answer again without stepping the law twice, so lockstep runs are repeatable bit for bit.
+HIL_ACTUATOR_CONTROLS echoing that time. The link is a connected socket: the kernel drops what
+does not come from the simulator's address, and states from another system/component id than
+the first heard are ignored and counted. A state it has already answered (a resend, or a
+duplicate or late copy from a lossy link) gets its cached answer again without stepping the law
+(the last ``ANSWER_CACHE`` answers are kept); an older state it never answered is dropped, so
+the law only ever steps forward in time and lockstep runs are repeatable bit for bit.
+
+Simulator sessions: a state at a time already answered but with another content, a state more
+than ``SESSION_BACKSTEP_MS`` older than the newest answered, or a simulator HEARTBEAT with a new
+session number (its ``custom_mode``) is a new simulator session: the law's memory is reset
+(integrals, filters, fractional history, adaptive estimates), the autopilot holds instead of
+jumping a mission's reference back (autopilot.py ``new_session``), and a STATUSTEXT says so.
 With nothing to follow (disarmed, or in the manual/stop mode) it answers with the safe output:
 zeros. A state with NaN or infinity gets the safe output and is reported. If the vehicle link
 falls silent the controller says so, once, and keeps serving the ground link.
@@ -35,6 +45,7 @@ import math
 import signal
 import sys
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
@@ -89,6 +100,8 @@ from controller_service.telemetry import BlockClock, actuator_limits, make_tap
 
 SYSID, COMPID = 1, 1
 GROUND_PEER_TIMEOUT_S = 10.0
+ANSWER_CACHE = 2000  # answers kept for resends and late duplicates (20 s at 100 Hz)
+SESSION_BACKSTEP_MS = 1000  # a state this much older than the newest: the simulator restarted
 
 
 @dataclass(frozen=True)
@@ -117,7 +130,15 @@ class ControllerNode:
         self.watchdog = Watchdog(cfg.link_timeout_s)
         self.stop = False
         self._pending: dict[int, dict[str, Any]] = {}
-        self._last_answer: tuple[int, Any] | None = None
+        # t_ms -> (the state's content, the answer sent), oldest first (module docstring).
+        self._answers: OrderedDict[int, tuple[bytes, Any]] = OrderedDict()
+        self._newest: int | None = None  # the newest state answered in this session
+        self._sim_ids: tuple[int, int] | None = None  # the simulator's system/component id
+        self._sim_session: int | None = None  # the session number of its HEARTBEAT
+        self.duplicate_states = 0  # answered again from the cache
+        self.late_states = 0  # older than the newest answered, never answered: dropped
+        self.foreign_states = 0  # from another system/component id than the simulator's
+        self.sessions = 0  # simulator sessions after the first
         self._rows: list[FloatArray] = []
         self._row = np.zeros(N_OUT)
         self._last_hb = -math.inf
@@ -224,10 +245,9 @@ class ControllerNode:
             for msg, _addr in self.vehicle.poll(wait):
                 self._vehicle_message(msg)
             if self._deferred is not None and time.monotonic() >= self._deferred[0]:
-                _, t_def, answer = self._deferred
+                _, _t_def, answer = self._deferred
                 self._deferred = None
                 self.vehicle.send(answer)
-                self._last_answer = (t_def, answer)
             for msg, addr in self.ground.poll(0.0):
                 self._ground_message(msg, addr)
             now = time.monotonic()
@@ -308,17 +328,20 @@ class ControllerNode:
     # -- vehicle link ---------------------------------------------------------------------------
     def _vehicle_message(self, msg: Any) -> None:
         kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            self._simulator_hello(int(msg.custom_mode))
+            return
         if kind not in ("ATTITUDE", "LOCAL_POSITION_NED"):
+            return
+        ids = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self._sim_ids is None:
+            self._sim_ids = ids
+        elif ids != self._sim_ids:
+            self.foreign_states += 1
             return
         if self.watchdog.heard(time.monotonic()):
             self.say("vehicle link back")
         t_ms = int(msg.time_boot_ms)
-        if self._deferred is not None and t_ms == self._deferred[1]:
-            return  # a resend of a state whose paced answer is already scheduled
-        if self._last_answer is not None and t_ms == self._last_answer[0]:
-            if kind == "LOCAL_POSITION_NED":
-                self.vehicle.send(self._last_answer[1])  # a resend: the same answer again
-            return
         slot = self._pending.setdefault(t_ms, {})
         slot[kind] = msg
         if len(slot) < 2:
@@ -326,10 +349,47 @@ class ControllerNode:
         del self._pending[t_ms]
         for old in [k for k in self._pending if k < t_ms]:
             del self._pending[old]  # halves of states that will never complete
-        self._answer(t_ms, slot["ATTITUDE"], slot["LOCAL_POSITION_NED"])
+        self._state(t_ms, decode_state(slot["ATTITUDE"], slot["LOCAL_POSITION_NED"]))
 
-    def _answer(self, t_ms: int, att: Any, pos: Any) -> None:
-        state = decode_state(att, pos)
+    def _simulator_hello(self, session: int) -> None:
+        """The simulator's HEARTBEAT: a new session number is a new simulator session."""
+        if self._sim_session is not None and session != self._sim_session:
+            self._new_session("a new hello")
+        self._sim_session = session
+
+    def _state(self, t_ms: int, state: StateSample) -> None:
+        """A complete state: answered from the cache, dropped, or answered by a law step."""
+        key = state.eta.tobytes() + state.nu.tobytes()
+        cached = self._answers.get(t_ms)
+        if cached is not None and cached[0] == key:
+            self.duplicate_states += 1
+            if self._deferred is None or self._deferred[1] != t_ms:  # else it goes when due
+                self.vehicle.send(cached[1])  # a resend: the same answer again
+            return
+        if cached is not None:
+            self._new_session(f"another state at t = {t_ms / 1000:.2f} s")
+        elif self._newest is not None and t_ms <= self._newest:
+            if t_ms >= self._newest - SESSION_BACKSTEP_MS:
+                self.late_states += 1  # overtaken on the link: its moment has passed
+                return
+            self._new_session(f"time went back from {self._newest / 1000:.2f} s to "
+                              f"{t_ms / 1000:.2f} s")  # fmt: skip
+        self._newest = t_ms
+        self._answer(t_ms, state, key)
+
+    def _new_session(self, why: str) -> None:
+        """Forget the old simulator session: its answers, its pacing, the law's memory."""
+        self.sessions += 1
+        self._answers.clear()
+        self._pending.clear()
+        self._newest, self._deferred, self._pace = None, None, None
+        self._sim_session = None  # the new one's HEARTBEAT tells its number (no second reset)
+        self.controller.reset()
+        self.autopilot.new_session()
+        self.say(f"new simulator session ({why}): control law reset", severity=4)
+        self._events()
+
+    def _answer(self, t_ms: int, state: StateSample, key: bytes) -> None:
         finite = bool(np.all(np.isfinite(state.eta)) and np.all(np.isfinite(state.nu)))
         row = self._row
         row[:] = 0.0
@@ -367,9 +427,11 @@ class ControllerNode:
         due = self._pace_due(t_ms, following)
         if due is None:
             self.vehicle.send(answer)
-            self._last_answer = (t_ms, answer)
         else:
             self._deferred = (due, t_ms, answer)
+        self._answers[t_ms] = (key, answer)
+        if len(self._answers) > ANSWER_CACHE:
+            self._answers.popitem(last=False)
         if self.cfg.flight_log is not None or self.tap.enabled:
             full = np.concatenate([[t_ms / 1000.0], state.eta, eta_d, state.nu, row])
             if self.cfg.flight_log is not None:

@@ -18,10 +18,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from conftest import HOST, Processes, wait_sim_time
+import pytest
+from conftest import HOST, Processes, free_port, wait_sim_time
+from lossy_proxy import Impairment, LossyProxy
 
 from auv_core.link.codec import CommandSample, encode_command, heartbeat
 from auv_core.link.endpoint import Endpoint
+from auv_core.trajectories import sample_series, scenario_reference
+from controller_service.flight_log import read_flight_log
 from vehicle_sim.truthlog import field, read_table
 
 #: What an intruder commands: exact in float32, and nothing a controller would send.
@@ -77,7 +81,7 @@ def _stats(path: Path) -> dict[str, Any]:
     return dict(json.loads(path.read_text()))
 
 
-# -- finding 2: peer binding ----------------------------------------------------------------------
+# -- finding 2: peer binding --------------------------------------------------------------
 def test_an_intruder_echoing_the_tick_never_flies_an_armed_vehicle(
     processes: Processes, tmp_path: Path
 ) -> None:
@@ -126,3 +130,103 @@ def test_an_intruder_cannot_bypass_a_disarmed_controllers_pacing(
     assert _command_rows(truth, MARKER) == 0
     np.testing.assert_array_equal(field(truth, "command"), 0.0)  # disarmed: zeros only
     assert intruder.states == 0 and doc["ignored_messages"] > 0
+
+
+# -- finding 6: late replies and duplicates -----------------------------------------------
+#: The issue's vehicle link: 10% loss, up to 20 ms of jitter, 2% duplicates, some reordering.
+LOSSY = Impairment(loss=0.10, jitter_s=0.020, duplicate=0.02, reorder=0.05)
+
+
+def _fly(
+    processes: Processes,
+    workdir: Path,
+    *,
+    duration_s: float,
+    timing: str,
+    proxy: bool,
+    seed: int = 1,
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """Scenario 2 through the real processes, through a :class:`LossyProxy` on the vehicle
+    link if ``proxy``: the truth log, the flight log and the simulator's stats."""
+    workdir.mkdir(parents=True, exist_ok=True)
+    sim_port = free_port()
+    relay = LossyProxy((HOST, sim_port), up=LOSSY, down=LOSSY, seed=seed) if proxy else None
+    try:
+        flight = workdir / "flight.npz"
+        ctl = processes.controller(
+            "--scenario", "2", "--autostart", "--mission-store", "none",
+            "--flight-log", str(flight),
+            *(["--realtime"] if timing == "--realtime" else []),
+            vehicle_port=relay.port if relay is not None else sim_port,
+            log=workdir / "ctl.log",
+        )  # fmt: skip
+        truth, stats = workdir / "truth.npz", workdir / "stats.json"
+        sim = processes.simulator("--scenario", "2", timing, "--duration", f"{duration_s:g}",
+                                  "--truth-log", str(truth), "--stats-json", str(stats),
+                                  port=sim_port, log=workdir / "sim.log")  # fmt: skip
+        assert sim.wait(timeout=600.0 + 3.0 * duration_s) == 0, sim.text()[-2000:]
+        assert ctl.stop() == 0
+    finally:
+        if relay is not None:
+            relay.close()
+    return read_table(truth), read_flight_log(flight), _stats(stats)
+
+
+def test_lockstep_through_a_lossy_link_is_bit_identical_to_a_clean_run(
+    processes: Processes, tmp_path: Path
+) -> None:
+    """Issue 14 finding 6: late duplicate states got fresh law steps (3008 flight-log rows for
+    3000 cycles, time going backwards), and the run was no longer repeatable."""
+    clean = _fly(processes, tmp_path / "clean", duration_s=20.0, timing="--lockstep", proxy=False)
+    lossy = _fly(processes, tmp_path / "lossy", duration_s=20.0, timing="--lockstep", proxy=True)
+    flight = lossy[1]
+    assert len(flight["t"]) == 2000 and np.all(np.diff(flight["t"]) > 0.0)  # one step per state
+    for name in clean[0]:
+        np.testing.assert_array_equal(lossy[0][name], clean[0][name], err_msg=name)
+    assert lossy[2]["safe_events"] == 0
+    assert "new simulator session" not in (tmp_path / "lossy" / "ctl.log").read_text()
+
+
+def _position_mae(truth: dict[str, Any]) -> float:
+    """Mean distance (m) of the simulated vehicle from Scenario 2's reference, by ground truth."""
+    t = truth["t_s"]
+    eta_d, _, _ = sample_series(scenario_reference(2), t)
+    return float(np.mean(np.linalg.norm(field(truth, "eta")[:, :3] - eta_d[:, :3], axis=1)))
+
+
+def _realtime_through_jitter(processes: Processes, tmp_path: Path, duration_s: float) -> None:
+    clean = _fly(processes, tmp_path / "clean", duration_s=duration_s, timing="--realtime",
+                 proxy=False)  # fmt: skip
+    lossy = _fly(processes, tmp_path / "lossy", duration_s=duration_s, timing="--realtime",
+                 proxy=True)  # fmt: skip
+    truth, stats = lossy[0], lossy[2]
+    mae_clean, mae_lossy = _position_mae(clean[0]), _position_mae(truth)
+    print(f"position MAE clean {mae_clean:.4f} m, lossy {mae_lossy:.4f} m; late replies "
+          f"applied {stats['late_replies']} of {stats['cycles']} periods")  # fmt: skip
+    assert mae_lossy <= 1.5 * mae_clean, (mae_lossy, mae_clean)
+    # Most replies were applied, not thrown away for missing their own period (the old
+    # simulator changed its command in 8% of the periods here, a clean link in all of them).
+    changed = np.any(np.diff(field(truth, "command"), axis=0) != 0.0, axis=1)
+    assert changed.mean() > 0.3, changed.mean()
+    # Late replies were applied, and the truth log says how late: every applied command
+    # answered a state at most a few periods old, never one from the future.
+    assert stats["late_replies"] > 0
+    age = truth["t_s"] - truth["cmd_state_t_s"]
+    applied = np.isfinite(age)
+    assert applied.mean() > 0.95
+    assert np.all(age[applied] >= -1e-9)
+    assert np.any(age[applied] > 0.005)  # some were a period late (or held)
+
+
+def test_realtime_through_jitter_applies_late_replies_and_tracks(
+    processes: Processes, tmp_path: Path
+) -> None:
+    """Issue 14 finding 6: with 20 ms of jitter the simulator applied 598 of 6000 commands and
+    tracked at twice the clean error. Metric: the mean distance of the simulated vehicle from
+    the reference over the run, from the simulator's truth log."""
+    _realtime_through_jitter(processes, tmp_path, 25.0)
+
+
+@pytest.mark.slow
+def test_realtime_through_jitter_full_length(processes: Processes, tmp_path: Path) -> None:
+    _realtime_through_jitter(processes, tmp_path, 200.0)
