@@ -198,6 +198,10 @@ class Autopilot:
         return len(self._items)
 
     @property
+    def items(self) -> tuple[MissionItem, ...]:
+        return self._items
+
+    @property
     def mission_state(self) -> int:
         if not self._items:
             return NO_MISSION
@@ -248,6 +252,16 @@ class Autopilot:
         if self.mode == Mode.MISSION and self.scenario is None and self.following:
             self._say("mission replaced: holding; start it to follow", NOTICE)
             self._enter(Mode.HOLD)
+
+    def restore_progress(self, current: int) -> None:
+        """The stored mission's progress after a restart: it resumes from item ``current``
+        once armed and started (a mission start or mission mode); it boots disarmed."""
+        if not 0 <= current < self.n_items:
+            return
+        self.current = current
+        plan = self._plan
+        if plan is not None:
+            self._next_point = sum(1 for s in plan.seqs if s < current)
 
     def set_limits(self, limits: MissionLimits) -> None:
         """New vehicle limits (e.g. GDN_UMAX changed): they apply from the next start."""

@@ -2,13 +2,16 @@
 
 The store is a QGC WPL 110 file (auv_core/mission/wpl_file.py) that the controller reads once
 at boot and rewrites, atomically, whenever the mission protocol replaces or clears the mission,
-so that a restarted controller flies what the operator last uploaded. With no store (path None)
-a mission lives only as long as the process.
+so that a restarted controller flies what the operator last uploaded. The mission's progress
+(the current item, which the autopilot owns) is kept in the same file, in the WPL ``current``
+column, rewritten whenever it moves: a restarted controller resumes from that item, not from
+the start. With no store (path None) a mission lives only as long as the process.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import TextIO
 
@@ -42,6 +45,15 @@ class MissionStore:
         """Keep ``items`` (none: the mission was cleared) as the active mission."""
         if self.path is not None:
             write_wpl(self.path, list(items))  # atomic: written aside, renamed
+
+    def save_progress(self, items: Sequence[MissionItem], current: int) -> None:
+        """Keep ``items`` with item ``current`` marked as the current one (the progress)."""
+        self.save([replace(it, current=int(it.seq == current)) for it in items])
+
+
+def progress_of(items: Sequence[MissionItem]) -> int:
+    """The current item of a stored mission: the first marked current, else the first."""
+    return next((it.seq for it in items if it.current), 0)
 
 
 def upload_refusal(

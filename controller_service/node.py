@@ -87,7 +87,7 @@ from controller_service.autopilot import Autopilot
 from controller_service.commands import command_result
 from controller_service.controller import N_OUT, OUTPUT
 from controller_service.flight_log import ROW_WIDTH, send_block, write_flight_log
-from controller_service.mission_store import MissionStore, upload_refusal
+from controller_service.mission_store import MissionStore, progress_of, upload_refusal
 from controller_service.param_apply import LiveGains, limits_of
 from controller_service.streams import (
     HOME_POSITION_ID,
@@ -150,6 +150,17 @@ class ControllerNode:
         self.autopilot = Autopilot(home=cfg.home, mission=stored, scenario=cfg.scenario,
                                    autostart=cfg.autostart,
                                    limits=limits_of(controller))  # fmt: skip
+        self._stored_current = progress_of(stored)
+        self.autopilot.restore_progress(self._stored_current)
+        self._restored: str | None = None  # said to the ground until armed
+        if stored and not self.autopilot.armed:
+            self._restored = (
+                f"restarted: mission of {len(stored)} items restored at item "
+                f"{self.autopilot.current}; disarmed, arm and start it to resume"
+            )
+            print(f"auv-controller: {self._restored}", file=log, flush=True)
+        self._restored_due = -math.inf
+        self._restored_items = self.autopilot.items
         self.tap = make_tap(cfg.rerun, runs=[controller.method], recording_id=cfg.recording_id,
                             limits=actuator_limits(controller.model), log=log,
                             hz=cfg.rerun_hz)  # fmt: skip
@@ -254,6 +265,7 @@ class ControllerNode:
             for out, peer in self.missions.tick(now):
                 self.ground.send(out, to=peer)
             self._events()
+            self._keep_progress(now)
             self._telemetry(now)
             # Ground stations send HEARTBEAT at 1 Hz; one silent for this long has gone.
             self.ground.forget_silent(now, GROUND_PEER_TIMEOUT_S)
@@ -300,6 +312,23 @@ class ControllerNode:
         items = change.items if isinstance(change, MissionReplaced) else ()  # or MissionCleared
         self.autopilot.set_mission(items)
         self.store.save(items)
+
+    def _keep_progress(self, now: float) -> None:
+        """Store the current item when it moves; until armed after a restart, tell the ground
+        every 10 s that the mission was restored and needs arming."""
+        ap = self.autopilot
+        if ap.current != self._stored_current and ap.items:
+            self._stored_current = ap.current
+            try:
+                self.store.save_progress(ap.items, ap.current)
+            except (OSError, ValueError) as exc:  # MissionFileError: unwritable; fly on
+                self.say(f"mission progress not stored: {exc}", severity=4)
+        if self._restored is not None:
+            if ap.armed or ap.items is not self._restored_items:  # armed, or a new mission
+                self._restored = None
+            elif self.ground.peers and now >= self._restored_due:
+                self._restored_due = now + 10.0
+                self.say(self._restored, severity=4)
 
     def _message(self, msg_id: int) -> Any:
         """A telemetry message built now (None when it needs a state not yet received)."""

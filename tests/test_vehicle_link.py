@@ -10,6 +10,7 @@ findings 2, 6 and 7), over real UDP sockets on 127.0.0.1 with the real processes
 
 from __future__ import annotations
 
+import itertools
 import json
 import signal
 import threading
@@ -19,15 +20,19 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import HOST, Processes, free_port, wait_sim_time
+from conftest import HOST, Processes, RecordingSession, free_port, scale, wait_sim_time
 from lossy_proxy import Impairment, LossyProxy
 
 from auv_core.link.codec import CommandSample, encode_command, heartbeat
+from auv_core.link.commands import ACCEPTED, ARM_DISARM, DO_SET_MODE, MISSION_START
 from auv_core.link.endpoint import Endpoint
+from auv_core.link.mission_client import upload
+from auv_core.mission.files import read_mission
 from auv_core.trajectories import sample_series, scenario_reference
 from controller_service.flight_log import read_flight_log
 from vehicle_sim.truthlog import field, read_table
 
+MISSIONS_DIR = Path(__file__).parent / "data" / "missions"
 #: What an intruder commands: exact in float32, and nothing a controller would send.
 MARKER = np.array([0.25, -0.25, 0.25, -0.25])
 
@@ -230,3 +235,108 @@ def test_realtime_through_jitter_applies_late_replies_and_tracks(
 @pytest.mark.slow
 def test_realtime_through_jitter_full_length(processes: Processes, tmp_path: Path) -> None:
     _realtime_through_jitter(processes, tmp_path, 200.0)
+
+
+# -- finding 7: sessions and restarts ---------------------------------------------
+def _split_sessions(flight: dict[str, Any]) -> list[dict[str, Any]]:
+    """A flight log cut where simulated time goes back (one piece per simulator session)."""
+    cuts = [0, *(np.flatnonzero(np.diff(flight["t"]) < 0.0) + 1), len(flight["t"])]
+    return [{k: v[a:b] for k, v in flight.items()} for a, b in itertools.pairwise(cuts)]
+
+
+def test_a_restarted_simulator_gets_a_fresh_law(processes: Processes, tmp_path: Path) -> None:
+    """Issue 14 finding 7: a simulator restarted from t = 0 met the law's old integrators and
+    fractional memory (lambda 7e-4 against 0). Two identical lockstep runs of Scenario 2, one
+    after the other, through one controller: the second is flown as the first, bit for bit."""
+    flight_log = tmp_path / "flight.npz"
+    ctl = processes.controller("--scenario", "2", "--autostart", "--mission-store", "none",
+                               "--flight-log", str(flight_log), log="ctl.log")  # fmt: skip
+    for run in ("a", "b"):
+        sim = processes.simulator("--scenario", "2", "--duration", "3", port=ctl.vehicle_port,
+                                  log=f"sim_{run}.log")  # fmt: skip
+        assert sim.wait() == 0
+    assert ctl.stop() == 0
+    first, second = _split_sessions(read_flight_log(flight_log))
+    assert len(first["t"]) == len(second["t"]) == 300
+    for key in first:
+        np.testing.assert_array_equal(second[key], first[key], err_msg=key)
+    assert ctl.text().count("new simulator session") == 1  # one reset, not one per sign of it
+
+
+MISSION = MISSIONS_DIR / "depth_step.toml"  # (0, 0, 2) -> (20, 0, 5) -> (220, 0, 5), 1 m/s
+
+
+def _start_mission(session: RecordingSession) -> None:
+    upload(session.ep, read_mission(MISSION))
+    for cmd, params in ((ARM_DISARM, (1.0,)), (MISSION_START, (0.0, 0.0))):
+        assert session.command(cmd, *params, timeout=scale(10.0)) == ACCEPTED, session.texts[-3:]
+
+
+def _latest(session: RecordingSession, kind: str, timeout: float = 30.0) -> Any:
+    """The next ``kind`` message sent from now on (LinkError after ``scale(timeout)``)."""
+    while session.poll(0.0):
+        pass  # what was sent before now, waiting in the socket
+    session.latest.pop(kind, None)
+    session.wait_for({kind}, scale(timeout))
+    return session.latest[kind]
+
+
+def test_a_simulator_restart_in_a_mission_holds_instead_of_jumping_back(
+    processes: Processes, tmp_path: Path
+) -> None:
+    """Issue 14 finding 7: after a simulator restart the mission's reference jumped back while
+    progress said item 4. Now: the vehicle holds where it is, progress kept, and it says so."""
+    flight_log = tmp_path / "flight.npz"
+    ctl = processes.controller("--mission-store", str(tmp_path / "store.wpl"), "--flight-log",
+                               str(flight_log), log="ctl.log")  # fmt: skip
+    with RecordingSession(ctl.address) as session:
+        session.wait_for({"HEARTBEAT"}, scale(30.0))
+        _start_mission(session)
+        sim = processes.simulator("--duration", "10000", "--initial-state", "0,0,2,0,0,0",
+                                  port=ctl.vehicle_port, log="sim_a.log")  # fmt: skip
+        ctl.wait_log("reached item 1", timeout=120.0)
+        sim.kill()
+        # The simulator comes back from t = 0, somewhere else, for 3 s.
+        sim = processes.simulator("--duration", "3", "--initial-state", "30,10,3,0,0,0",
+                                  port=ctl.vehicle_port, log="sim_b.log")  # fmt: skip
+        assert sim.wait() == 0
+        assert _latest(session, "MISSION_CURRENT").seq == 2  # progress kept: heading for item 2
+        assert _latest(session, "HEARTBEAT").custom_mode == 1  # HOLD
+    assert ctl.stop() == 0
+    second = _split_sessions(read_flight_log(flight_log))[-1]
+    assert len(second["t"]) == 300
+    # The reference starts where the vehicle is (an orbit from there), not back on the path.
+    start = np.flatnonzero(np.isfinite(second["eta_d"][:, 0]))[0]
+    gap = np.linalg.norm(second["eta_d"][start, :3] - second["eta"][start, :3])
+    assert gap < 0.5, gap
+    assert any("holding, mission paused at item 2" in t for t in session.texts)
+
+
+def test_a_restarted_controller_resumes_its_mission_progress_disarmed(
+    processes: Processes, tmp_path: Path
+) -> None:
+    """Issue 14 finding 7: a restarted controller came back disarmed, progress lost."""
+    store = tmp_path / "store.wpl"
+    ctl = processes.controller("--mission-store", str(store), log="ctl_a.log")
+    with RecordingSession(ctl.address) as session:
+        session.wait_for({"HEARTBEAT"}, scale(30.0))
+        _start_mission(session)
+    processes.simulator("--duration", "10000", "--initial-state", "0,0,2,0,0,0",
+                        port=ctl.vehicle_port)  # fmt: skip
+    ctl.wait_log("reached item 1", timeout=120.0)
+    ctl.kill()
+    again = processes.controller("--mission-store", str(store), vehicle_port=ctl.vehicle_port,
+                                 log="ctl_b.log")  # fmt: skip
+    with RecordingSession(again.address) as session:
+        assert _latest(session, "MISSION_CURRENT").seq == 2  # where it was heading
+        hb = _latest(session, "HEARTBEAT")
+        assert not hb.base_mode & 128  # MAV_MODE_FLAG_SAFETY_ARMED: it boots disarmed
+        deadline = time.monotonic() + scale(30.0)
+        while not any("arm and start it to resume" in t for t in session.texts):
+            assert time.monotonic() < deadline, session.texts
+            session.poll(0.1)
+        # Armed and in mission mode, it flies on from item 2, not from the start.
+        assert session.command(ARM_DISARM, 1.0, timeout=scale(10.0)) == ACCEPTED
+        assert session.command(DO_SET_MODE, 1.0, 2.0, timeout=scale(10.0)) == ACCEPTED
+        again.wait_log("mission clock started", timeout=60.0)
+    assert "item 2" in again.text().split("mission clock started", 1)[1].splitlines()[0]
