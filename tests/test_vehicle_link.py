@@ -23,7 +23,14 @@ import pytest
 from conftest import HOST, Processes, RecordingSession, free_port, scale, wait_sim_time
 from lossy_proxy import Impairment, LossyProxy
 
-from auv_core.link.codec import CommandSample, encode_command, heartbeat
+from auv_core.link.codec import (
+    CommandSample,
+    StateSample,
+    decode_command,
+    encode_command,
+    encode_state,
+    heartbeat,
+)
 from auv_core.link.commands import ACCEPTED, ARM_DISARM, DO_SET_MODE, MISSION_START
 from auv_core.link.endpoint import Endpoint
 from auv_core.link.mission_client import upload
@@ -135,6 +142,40 @@ def test_an_intruder_cannot_bypass_a_disarmed_controllers_pacing(
     assert _command_rows(truth, MARKER) == 0
     np.testing.assert_array_equal(field(truth, "command"), 0.0)  # disarmed: zeros only
     assert intruder.states == 0 and doc["ignored_messages"] > 0
+
+
+def test_the_controller_answers_only_its_simulators_states(processes: Processes) -> None:
+    """States from another system id at the simulator's address, or from another address,
+    get no answer and step no law; the simulator's own are answered in order."""
+    sim_ep = Endpoint.listen((HOST, 0), sysid=1, compid=200)
+    forged = Endpoint(sysid=66, compid=200, sock=sim_ep.sock)  # same socket, other system id
+    stranger = Endpoint.listen((HOST, 0), sysid=1, compid=200)
+    try:
+        ctl = processes.controller("--scenario", "2", "--autostart", "--mission-store", "none",
+                                   vehicle_port=sim_ep.local_address[1], log="ctl.log")  # fmt: skip
+        deadline = time.monotonic() + scale(120.0)
+        while not sim_ep.peers and time.monotonic() < deadline:
+            sim_ep.poll(0.1)
+        assert sim_ep.peers, "the controller never said hello"
+        ctl_vehicle = next(iter(sim_ep.peers))
+        eta = np.array([0.0, 0.0, 2.0, 0.0, 0.0, 0.0])
+        answered: list[int] = []
+        for t_ms, sender in ((0, sim_ep), (10, forged), (20, stranger), (30, sim_ep)):
+            sender.send_many(list(encode_state(StateSample(t_ms, eta, np.zeros(6)))),
+                             to=ctl_vehicle)  # fmt: skip
+            if sender is not sim_ep:
+                continue
+            deadline = time.monotonic() + scale(10.0)
+            while t_ms not in answered and time.monotonic() < deadline:
+                answered += [decode_command(m).t_us // 1000 for m, _ in sim_ep.poll(0.1)
+                             if m.get_type() == "HIL_ACTUATOR_CONTROLS"]  # fmt: skip
+        assert answered == [0, 30]  # in order: the forged and the stranger's were never answered
+        assert not [m for m, _ in stranger.poll(0.0) if m.get_type() == "HIL_ACTUATOR_CONTROLS"]
+        assert ctl.stop() == 0
+        assert "2 messages from other system ids ignored" in ctl.text()  # both halves
+    finally:
+        sim_ep.close()
+        stranger.close()
 
 
 # -- finding 6: late replies and duplicates -----------------------------------------------
