@@ -144,6 +144,51 @@ def test_an_intruder_cannot_bypass_a_disarmed_controllers_pacing(
     assert intruder.states == 0 and doc["ignored_messages"] > 0
 
 
+def _states_heard(intruder: Endpoint, mine: Endpoint, sim: tuple[str, int]) -> tuple[int, int]:
+    """Both endpoints say a controller's hello to the simulator at ``sim`` (5 Hz, the intruder
+    first) until ``mine`` has been sent 20 states: how many states each was sent."""
+    heard = [0, 0]
+    deadline, hello = time.monotonic() + scale(60.0), 0.0
+    while time.monotonic() < deadline and heard[1] < 20:
+        if time.monotonic() - hello >= 0.2:
+            hello = time.monotonic()
+            for e in (intruder, mine):
+                e.send(heartbeat(armed=False, state=4), to=sim)
+        for i, e in enumerate((intruder, mine)):
+            heard[i] += sum(m.get_type() == "LOCAL_POSITION_NED" for m, _ in e.poll(0.02))
+    return heard[0], heard[1]
+
+
+def test_a_configured_controller_is_the_only_one_served(processes: Processes) -> None:
+    """--controller HOST:PORT: a valid hello from any other address binds nothing, even first."""
+    mine = Endpoint.listen((HOST, 0), sysid=1, compid=1)
+    other = Endpoint.listen((HOST, 0), sysid=1, compid=1)
+    try:
+        port = free_port()
+        sim = processes.simulator("--duration", "10000", "--controller",
+                                  f"localhost:{mine.local_address[1]}", port=port)  # fmt: skip
+        intruder, served = _states_heard(other, mine, (HOST, port))
+        assert served >= 20 and intruder == 0
+        sim.check_alive()
+    finally:
+        mine.close()
+        other.close()
+
+
+def test_a_configured_system_id_is_the_only_one_served(processes: Processes) -> None:
+    """--controller-sysid N: a hello from another system id binds nothing."""
+    mine = Endpoint.listen((HOST, 0), sysid=7, compid=1)
+    other = Endpoint.listen((HOST, 0), sysid=1, compid=1)
+    try:
+        port = free_port()
+        processes.simulator("--duration", "10000", "--controller-sysid", "7", port=port)
+        intruder, served = _states_heard(other, mine, (HOST, port))
+        assert served >= 20 and intruder == 0
+    finally:
+        mine.close()
+        other.close()
+
+
 def test_the_controller_answers_only_its_simulators_states(processes: Processes) -> None:
     """States from another system id at the simulator's address, or from another address,
     get no answer and step no law; the simulator's own are answered in order."""
