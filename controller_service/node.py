@@ -256,7 +256,7 @@ class ControllerNode:
             for msg, _addr in self.vehicle.poll(wait):
                 self._vehicle_message(msg)
             if self._deferred is not None and time.monotonic() >= self._deferred[0]:
-                _, _t_def, answer = self._deferred
+                answer = self._deferred[2]
                 self._deferred = None
                 self.vehicle.send(answer)
             for msg, addr in self.ground.poll(0.0):

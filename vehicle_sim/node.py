@@ -275,6 +275,7 @@ class SimNode:
             if time.monotonic() - waiting_said > 5.0:
                 waiting_said = time.monotonic()
                 print("auv-sim: waiting for a controller", file=self.log, flush=True)
+        self._heartbeat(time.monotonic())  # its session number before its first state
         start = time.monotonic()
         published: dict[int, float] = {}  # tick (us) -> wall time, for the latency
         k = 0
