@@ -491,7 +491,7 @@ class ControllerNode:
     def _finish(self) -> None:
         print(f"auv-controller: vehicle link: {self.duplicate_states} duplicate states answered "
               f"again, {self.late_states} late ones dropped, {self.foreign_states} messages "
-              f"from other system ids ignored; {self.sessions} new simulator sessions",
+              f"from other system ids ignored; {self.sessions} simulator restarts",
               file=self.log, flush=True)  # fmt: skip
         if self.tap.enabled:
             self._send_block()

@@ -94,6 +94,9 @@ class LossyProxy:
         self._back.bind((HOST, 0))
         for sock in (self._front, self._back):
             sock.setblocking(False)
+            # A burst must wait in the kernel, not be dropped, while this thread is not
+            # scheduled (a busy machine): the default buffer holds about 250 datagrams.
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
         self.port = self._front.getsockname()[1]
         self.address = f"{HOST}:{self.port}"
         self.up = _Direction(up, random.Random(seed * 2 + 1))

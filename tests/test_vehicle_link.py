@@ -40,6 +40,9 @@ from controller_service.flight_log import read_flight_log
 from vehicle_sim.truthlog import field, read_table
 
 MISSIONS_DIR = Path(__file__).parent / "data" / "missions"
+#: A lockstep run compared bit for bit must not meet the safe output because a busy machine
+#: stalled a process for half a second (the default --safe-after): that is not what is tested.
+PATIENT = ("--safe-after", f"{scale(10.0):g}")
 #: What an intruder commands: exact in float32, and nothing a controller would send.
 MARKER = np.array([0.25, -0.25, 0.25, -0.25])
 
@@ -254,6 +257,7 @@ def _fly(
         truth, stats = workdir / "truth.npz", workdir / "stats.json"
         sim = processes.simulator("--scenario", "2", timing, "--duration", f"{duration_s:g}",
                                   "--truth-log", str(truth), "--stats-json", str(stats),
+                                  *(PATIENT if timing == "--lockstep" else ()),
                                   port=sim_port, log=workdir / "sim.log")  # fmt: skip
         assert sim.wait(timeout=600.0 + 3.0 * duration_s) == 0, sim.text()[-2000:]
         assert ctl.stop() == 0
@@ -275,7 +279,7 @@ def test_lockstep_through_a_lossy_link_is_bit_identical_to_a_clean_run(
     for name in clean[0]:
         np.testing.assert_array_equal(lossy[0][name], clean[0][name], err_msg=name)
     assert lossy[2]["safe_events"] == 0
-    assert "new simulator session" not in (tmp_path / "lossy" / "ctl.log").read_text()
+    assert "new simulator session (" not in (tmp_path / "lossy" / "ctl.log").read_text()
 
 
 def _position_mae(truth: dict[str, Any]) -> float:
@@ -338,15 +342,15 @@ def test_a_restarted_simulator_gets_a_fresh_law(processes: Processes, tmp_path: 
     ctl = processes.controller("--scenario", "2", "--autostart", "--mission-store", "none",
                                "--flight-log", str(flight_log), log="ctl.log")  # fmt: skip
     for run in ("a", "b"):
-        sim = processes.simulator("--scenario", "2", "--duration", "3", port=ctl.vehicle_port,
-                                  log=f"sim_{run}.log")  # fmt: skip
+        sim = processes.simulator("--scenario", "2", "--duration", "3", *PATIENT,
+                                  port=ctl.vehicle_port, log=f"sim_{run}.log")  # fmt: skip
         assert sim.wait() == 0
     assert ctl.stop() == 0
     first, second = _split_sessions(read_flight_log(flight_log))
     assert len(first["t"]) == len(second["t"]) == 300
     for key in first:
         np.testing.assert_array_equal(second[key], first[key], err_msg=key)
-    assert ctl.text().count("new simulator session") == 1  # one reset, not one per sign of it
+    assert ctl.text().count("new simulator session (") == 1  # one reset, not one per sign of it
 
 
 MISSION = MISSIONS_DIR / "depth_step.toml"  # (0, 0, 2) -> (20, 0, 5) -> (220, 0, 5), 1 m/s

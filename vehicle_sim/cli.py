@@ -93,6 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--controller-sysid", type=int, metavar="N",
         help="serve only a controller with this MAVLink system id (1-255)",
     )  # fmt: skip
+    parser.add_argument(
+        "--safe-after", type=float, default=0.5, metavar="S",
+        help="wall-clock seconds without a command before the safe output (default 0.5)",
+    )  # fmt: skip
     timing = parser.add_mutually_exclusive_group()
     timing.add_argument(
         "--lockstep", dest="lockstep", action="store_true", default=True,
@@ -135,6 +139,8 @@ def _serve(
         parser.error("--control-rate must give a whole number of milliseconds (time_boot_ms)")
     if args.dt > 1.0 / args.control_rate + 1e-12:
         parser.error("--dt must not exceed the control period 1/--control-rate")
+    if not (math.isfinite(args.safe_after) and 0 < args.safe_after <= 60):
+        parser.error("--safe-after must be in (0, 60] s")
     try:
         listen = parse_address(args.listen)
         controller = None if args.controller is None else parse_address(args.controller)
@@ -152,6 +158,7 @@ def _serve(
                 stats_json=args.stats_json,
                 controller=controller,
                 controller_sysid=args.controller_sysid,
+                stale_s=args.safe_after,
             )
         )
     except (ValueError, OSError) as exc:
