@@ -296,13 +296,15 @@ def _realtime_through_jitter(processes: Processes, tmp_path: Path, duration_s: f
                  proxy=True)  # fmt: skip
     truth, stats = lossy[0], lossy[2]
     mae_clean, mae_lossy = _position_mae(clean[0]), _position_mae(truth)
-    print(f"position MAE clean {mae_clean:.4f} m, lossy {mae_lossy:.4f} m; late replies "
-          f"applied {stats['late_replies']} of {stats['cycles']} periods")  # fmt: skip
-    assert mae_lossy <= 1.5 * mae_clean, (mae_lossy, mae_clean)
     # Most replies were applied, not thrown away for missing their own period (the old
     # simulator changed its command in 8% of the periods here, a clean link in all of them).
     changed = np.any(np.diff(field(truth, "command"), axis=0) != 0.0, axis=1)
+    print(f"position MAE clean {mae_clean:.4f} m, lossy {mae_lossy:.4f} m; command changed "
+          f"in {changed.mean():.1%} of the periods")  # fmt: skip
+    assert mae_lossy <= 1.5 * mae_clean, (mae_lossy, mae_clean)
     assert changed.mean() > 0.3, changed.mean()
+    print(f"late replies applied {stats['late_replies']}, superseded "
+          f"{stats['superseded_replies']} in {stats['cycles']} periods")  # fmt: skip
     # Late replies were applied, and the truth log says how late: every applied command
     # answered a state at most a few periods old, never one from the future.
     assert stats["late_replies"] > 0
