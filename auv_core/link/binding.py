@@ -30,6 +30,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 
 Address = tuple[str, int]
+MAX_STRANGERS = 1024  # senders counted one by one; a flood from more ports counts in ignored
 
 
 def is_controller_hello(msg: Any) -> bool:
@@ -82,7 +83,8 @@ class PeerBinding:
             self._last_heard = now
             return True
         self.ignored += 1
-        self.strangers[addr] = self.strangers.get(addr, 0) + 1
+        if addr in self.strangers or len(self.strangers) < MAX_STRANGERS:
+            self.strangers[addr] = self.strangers.get(addr, 0) + 1
         return False
 
     def _may_bind(self, msg: Any, addr: Address) -> bool:
