@@ -23,6 +23,7 @@ import pytest
 from conftest import HOST, Processes, RecordingSession, free_port, scale, wait_sim_time
 from lossy_proxy import Impairment, LossyProxy
 
+from auv_core.link.binding import PeerBinding
 from auv_core.link.codec import (
     CommandSample,
     StateSample,
@@ -190,6 +191,48 @@ def test_a_configured_system_id_is_the_only_one_served(processes: Processes) -> 
     finally:
         mine.close()
         other.close()
+
+
+def _received(listener: Endpoint, count: int) -> list[tuple[Any, tuple[str, int]]]:
+    """The next ``count`` messages at ``listener``, with their senders."""
+    got: list[tuple[Any, tuple[str, int]]] = []
+    deadline = time.monotonic() + scale(10.0)
+    while len(got) < count and time.monotonic() < deadline:
+        got += listener.poll(0.1)
+    assert len(got) == count, got
+    return got
+
+
+def test_the_binding_rules_on_real_messages() -> None:
+    """PeerBinding on messages that crossed real sockets, at times it is given: a ground
+    station's heartbeat or a command binds nothing; a controller's hello binds; a stranger is
+    counted; the bound peer silent past the release time lets the next hello bind."""
+    listener = Endpoint.listen((HOST, 0), sysid=1, compid=200)
+    a = Endpoint.connect(listener.local_address, sysid=1, compid=1)
+    b = Endpoint.connect(listener.local_address, sysid=1, compid=1)
+    gcs = Endpoint.connect(listener.local_address, sysid=255, compid=190)
+    try:
+        ground_hb = heartbeat(armed=False, state=4)
+        ground_hb.type, ground_hb.autopilot = 6, 8  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID
+        gcs.send(ground_hb)
+        b.send(encode_command(CommandSample(0, MARKER, True, True)))
+        a.send(heartbeat(armed=False, state=4))
+        b.send(heartbeat(armed=False, state=4))
+        binding = PeerBinding(release_s=3.0)
+        admitted = [binding.admit(m, addr, 0.0) for m, addr in _received(listener, 4)]
+        assert admitted == [False, False, True, False]
+        assert binding.bound == a.local_address and binding.ignored == 3
+        assert binding.strangers == {gcs.local_address: 1, b.local_address: 2}
+        b.send(heartbeat(armed=False, state=4))
+        ((msg, addr),) = _received(listener, 1)
+        assert not binding.admit(msg, addr, 2.9)  # a still holds it
+        b.send(heartbeat(armed=False, state=4))
+        ((msg, addr),) = _received(listener, 1)
+        assert binding.admit(msg, addr, 3.1) and binding.changed  # a silent for 3.1 s: released
+        assert binding.bound == b.local_address
+    finally:
+        for ep in (a, b, gcs, listener):
+            ep.close()
 
 
 def test_the_controller_answers_only_its_simulators_states(processes: Processes) -> None:
