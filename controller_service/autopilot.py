@@ -198,6 +198,10 @@ class Autopilot:
         return len(self._items)
 
     @property
+    def items(self) -> tuple[MissionItem, ...]:
+        return self._items
+
+    @property
     def mission_state(self) -> int:
         if not self._items:
             return NO_MISSION
@@ -248,6 +252,16 @@ class Autopilot:
         if self.mode == Mode.MISSION and self.scenario is None and self.following:
             self._say("mission replaced: holding; start it to follow", NOTICE)
             self._enter(Mode.HOLD)
+
+    def restore_progress(self, current: int) -> None:
+        """The stored mission's progress after a restart: it resumes from item ``current``
+        once armed and started (a mission start or mission mode); it boots disarmed."""
+        if not 0 <= current < self.n_items:
+            return
+        self.current = current
+        plan = self._plan
+        if plan is not None:
+            self._next_point = sum(1 for s in plan.seqs if s < current)
 
     def set_limits(self, limits: MissionLimits) -> None:
         """New vehicle limits (e.g. GDN_UMAX changed): they apply from the next start."""
@@ -354,6 +368,26 @@ class Autopilot:
             self._say(f"mission restarted at item {seq}")
             self._enter(Mode.MISSION)
         return ACCEPTED
+
+    def new_session(self) -> None:
+        """The simulator started again (its time went back): nothing of the old reference holds.
+
+        A mission holds where the vehicle is and keeps its progress (the current item): its
+        reference would otherwise jump back to wherever its clock stood at the new time, and
+        the operator resumes it with a mission start. A hold orbit starts afresh from where
+        the vehicle is; a ``--scenario`` reference, a function of simulated time from the
+        first state, starts again with the new run.
+        """
+        if not self.following:
+            return
+        if self.mode == Mode.MISSION and self.scenario is None:
+            self._say(f"simulator restarted: holding, mission paused at item {self.current}; "
+                      "start the mission to resume", WARNING)  # fmt: skip
+            self._enter(Mode.HOLD)
+            return
+        what = "hold orbit" if self.mode == Mode.HOLD else "scenario reference"
+        self._say(f"simulator restarted: {what} started again", WARNING)
+        self._enter(self.mode)
 
     def _enter(self, mode: Mode) -> None:
         self.mode = mode

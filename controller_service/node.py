@@ -2,8 +2,18 @@
 
 Vehicle link: it sends HEARTBEAT to the simulator (so the simulator learns where to answer), and
 for every state (ATTITUDE + LOCAL_POSITION_NED with the same time_boot_ms) it sends exactly one
-HIL_ACTUATOR_CONTROLS echoing that time. A state it has already answered (a resend) gets the
-same answer again without stepping the law twice, so lockstep runs are repeatable bit for bit.
+HIL_ACTUATOR_CONTROLS echoing that time. The link is a connected socket: the kernel drops what
+does not come from the simulator's address, and states from another system/component id than
+the first heard are ignored and counted. A state it has already answered (a resend, or a
+duplicate or late copy from a lossy link) gets its cached answer again without stepping the law
+(the last ``ANSWER_CACHE`` answers are kept); an older state it never answered is dropped, so
+the law only ever steps forward in time and lockstep runs are repeatable bit for bit.
+
+Simulator sessions: a state at a time already answered but with another content, a state more
+than ``SESSION_BACKSTEP_MS`` older than the newest answered, or a simulator HEARTBEAT with a new
+session number (its ``custom_mode``) is a new simulator session: the law's memory is reset
+(integrals, filters, fractional history, adaptive estimates), the autopilot holds instead of
+jumping a mission's reference back (autopilot.py ``new_session``), and a STATUSTEXT says so.
 With nothing to follow (disarmed, or in the manual/stop mode) it answers with the safe output:
 zeros. A state with NaN or infinity gets the safe output and is reported. If the vehicle link
 falls silent the controller says so, once, and keeps serving the ground link.
@@ -47,7 +57,7 @@ import math
 import signal
 import sys
 import time
-from collections import Counter
+from collections import Counter, OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
@@ -92,7 +102,7 @@ from controller_service.autopilot import Autopilot
 from controller_service.commands import command_result
 from controller_service.controller import N_OUT, OUTPUT
 from controller_service.flight_log import open_flight_log, send_block
-from controller_service.mission_store import MissionStore, upload_refusal
+from controller_service.mission_store import MissionStore, progress_of, upload_refusal
 from controller_service.param_apply import LiveGains, limits_of
 from controller_service.streams import (
     HOME_POSITION_ID,
@@ -107,6 +117,8 @@ SYSID, COMPID = 1, 1
 GROUND_PEER_TIMEOUT_S = 10.0
 TEXT_PER_S, TEXT_BURST = 2.0, 10.0  # STATUSTEXT a ground peer's requests may cause
 LISTS_PER_S, LISTS_BURST = 1.0, 5.0  # full parameter lists a ground peer may ask for
+ANSWER_CACHE = 2000  # answers kept for resends and late duplicates (20 s at 100 Hz)
+SESSION_BACKSTEP_MS = 1000  # a state this much older than the newest: the simulator restarted
 
 
 @dataclass(frozen=True)
@@ -142,8 +154,16 @@ class ControllerNode:
         self.watchdog = Watchdog(cfg.link_timeout_s)
         self.stop = False
         self._pending: dict[int, dict[str, Any]] = {}
-        self._last_answer: tuple[int, Any] | None = None
         self._log = open_flight_log(cfg.flight_log)  # streamed; nothing kept without a path
+        # t_ms -> (the state's content, the answer sent), oldest first (module docstring).
+        self._answers: OrderedDict[int, tuple[bytes, Any]] = OrderedDict()
+        self._newest: int | None = None  # the newest state answered in this session
+        self._sim_ids: tuple[int, int] | None = None  # the simulator's system/component id
+        self._sim_session: int | None = None  # the session number of its HEARTBEAT
+        self.duplicate_states = 0  # answered again from the cache
+        self.late_states = 0  # older than the newest answered, never answered: dropped
+        self.foreign_states = 0  # from another system/component id than the simulator's
+        self.sessions = 0  # simulator sessions after the first
         self._row = np.zeros(N_OUT)
         self._last_hb = -math.inf
         self.invalid_states = 0
@@ -154,6 +174,17 @@ class ControllerNode:
         self.autopilot = Autopilot(home=cfg.home, mission=stored, scenario=cfg.scenario,
                                    autostart=cfg.autostart,
                                    limits=limits_of(controller))  # fmt: skip
+        self._stored_current = progress_of(stored)
+        self.autopilot.restore_progress(self._stored_current)
+        self._restored: str | None = None  # said to the ground until armed
+        if stored and not self.autopilot.armed:
+            self._restored = (
+                f"restarted: mission of {len(stored)} items restored at item "
+                f"{self.autopilot.current}; disarmed, arm and start it to resume"
+            )
+            print(f"auv-controller: {self._restored}", file=log, flush=True)
+        self._restored_due = -math.inf
+        self._restored_items = self.autopilot.items
         self.tap = make_tap(cfg.rerun, runs=[controller.method], recording_id=cfg.recording_id,
                             limits=actuator_limits(controller.model), log=log,
                             hz=cfg.rerun_hz)  # fmt: skip
@@ -261,16 +292,16 @@ class ControllerNode:
             for msg, _addr in self.vehicle.poll(wait):
                 self._vehicle_message(msg)
             if self._deferred is not None and time.monotonic() >= self._deferred[0]:
-                _, t_def, answer = self._deferred
+                answer = self._deferred[2]
                 self._deferred = None
                 self.vehicle.send(answer)
-                self._last_answer = (t_def, answer)
             for msg, addr in self.ground.poll(0.0):
                 self._ground_message(msg, addr)
             now = time.monotonic()
             for out, peer in self.missions.tick(now):
                 self.ground.send(out, to=peer)
             self._events()
+            self._keep_progress(now)
             self._telemetry(now)
             # Ground stations send HEARTBEAT at 1 Hz; one silent for this long has gone.
             for gone in self.ground.forget_silent(now, GROUND_PEER_TIMEOUT_S):
@@ -362,6 +393,23 @@ class ControllerNode:
         self.autopilot.set_mission(items)
         self.store.save(items)
 
+    def _keep_progress(self, now: float) -> None:
+        """Store the current item when it moves; until armed after a restart, tell the ground
+        every 10 s that the mission was restored and needs arming."""
+        ap = self.autopilot
+        if ap.current != self._stored_current and ap.items:
+            self._stored_current = ap.current
+            try:
+                self.store.save_progress(ap.items, ap.current)
+            except (OSError, ValueError) as exc:  # MissionFileError: unwritable; fly on
+                self.say(f"mission progress not stored: {exc}", severity=4)
+        if self._restored is not None:
+            if ap.armed or ap.items is not self._restored_items:  # armed, or a new mission
+                self._restored = None
+            elif self.ground.peers and now >= self._restored_due:
+                self._restored_due = now + 10.0
+                self.say(self._restored, severity=4)
+
     def _message(self, msg_id: int) -> Any:
         """A telemetry message built now (None when it needs a state not yet received)."""
         return build_message(msg_id, autopilot=self.autopilot, home=self.cfg.home,
@@ -392,17 +440,20 @@ class ControllerNode:
     # -- vehicle link ---------------------------------------------------------------------------
     def _vehicle_message(self, msg: Any) -> None:
         kind = msg.get_type()
+        if kind == "HEARTBEAT":
+            self._simulator_hello(int(msg.custom_mode))
+            return
         if kind not in ("ATTITUDE", "LOCAL_POSITION_NED"):
+            return
+        ids = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self._sim_ids is None:
+            self._sim_ids = ids
+        elif ids != self._sim_ids:
+            self.foreign_states += 1
             return
         if self.watchdog.heard(time.monotonic()):
             self.say("vehicle link back")
         t_ms = int(msg.time_boot_ms)
-        if self._deferred is not None and t_ms == self._deferred[1]:
-            return  # a resend of a state whose paced answer is already scheduled
-        if self._last_answer is not None and t_ms == self._last_answer[0]:
-            if kind == "LOCAL_POSITION_NED":
-                self.vehicle.send(self._last_answer[1])  # a resend: the same answer again
-            return
         slot = self._pending.setdefault(t_ms, {})
         slot[kind] = msg
         if len(slot) < 2:
@@ -410,10 +461,47 @@ class ControllerNode:
         del self._pending[t_ms]
         for old in [k for k in self._pending if k < t_ms]:
             del self._pending[old]  # halves of states that will never complete
-        self._answer(t_ms, slot["ATTITUDE"], slot["LOCAL_POSITION_NED"])
+        self._state(t_ms, decode_state(slot["ATTITUDE"], slot["LOCAL_POSITION_NED"]))
 
-    def _answer(self, t_ms: int, att: Any, pos: Any) -> None:
-        state = decode_state(att, pos)
+    def _simulator_hello(self, session: int) -> None:
+        """The simulator's HEARTBEAT: a new session number is a new simulator session."""
+        if self._sim_session is not None and session != self._sim_session:
+            self._new_session("a new hello")
+        self._sim_session = session
+
+    def _state(self, t_ms: int, state: StateSample) -> None:
+        """A complete state: answered from the cache, dropped, or answered by a law step."""
+        key = state.eta.tobytes() + state.nu.tobytes()
+        cached = self._answers.get(t_ms)
+        if cached is not None and cached[0] == key:
+            self.duplicate_states += 1
+            if self._deferred is None or self._deferred[1] != t_ms:  # else it goes when due
+                self.vehicle.send(cached[1])  # a resend: the same answer again
+            return
+        if cached is not None:
+            self._new_session(f"another state at t = {t_ms / 1000:.2f} s")
+        elif self._newest is not None and t_ms <= self._newest:
+            if t_ms >= self._newest - SESSION_BACKSTEP_MS:
+                self.late_states += 1  # overtaken on the link: its moment has passed
+                return
+            self._new_session(f"time went back from {self._newest / 1000:.2f} s to "
+                              f"{t_ms / 1000:.2f} s")  # fmt: skip
+        self._newest = t_ms
+        self._answer(t_ms, state, key)
+
+    def _new_session(self, why: str) -> None:
+        """Forget the old simulator session: its answers, its pacing, the law's memory."""
+        self.sessions += 1
+        self._answers.clear()
+        self._pending.clear()
+        self._newest, self._deferred, self._pace = None, None, None
+        self._sim_session = None  # the new one's HEARTBEAT tells its number (no second reset)
+        self.controller.reset()
+        self.autopilot.new_session()
+        self.say(f"new simulator session ({why}): control law reset", severity=4)
+        self._events()
+
+    def _answer(self, t_ms: int, state: StateSample, key: bytes) -> None:
         finite = bool(np.all(np.isfinite(state.eta)) and np.all(np.isfinite(state.nu)))
         row = self._row
         row[:] = 0.0
@@ -451,9 +539,11 @@ class ControllerNode:
         due = self._pace_due(t_ms, following)
         if due is None:
             self.vehicle.send(answer)
-            self._last_answer = (t_ms, answer)
         else:
             self._deferred = (due, t_ms, answer)
+        self._answers[t_ms] = (key, answer)
+        if len(self._answers) > ANSWER_CACHE:
+            self._answers.popitem(last=False)
         if self.cfg.flight_log is not None or self.tap.enabled:
             full = np.concatenate([[t_ms / 1000.0], state.eta, eta_d, state.nu, row])
             if self.cfg.flight_log is not None:
@@ -489,6 +579,10 @@ class ControllerNode:
             what = ", ".join(f"{n} {why}" for why, n in sorted(refused.items()))
             print(f"auv-controller: ground link refused or ignored: {what}", file=self.log,
                   flush=True)  # fmt: skip
+        print(f"auv-controller: vehicle link: {self.duplicate_states} duplicate states answered "
+              f"again, {self.late_states} late ones dropped, {self.foreign_states} messages "
+              f"from other system ids ignored; {self.sessions} simulator restarts",
+              file=self.log, flush=True)  # fmt: skip
         if self.tap.enabled:
             self._send_block()
             self.tap.close()

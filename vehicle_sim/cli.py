@@ -87,6 +87,21 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="HOST:PORT",
         help="vehicle link address (default 127.0.0.1:14560)",
     )
+    parser.add_argument(
+        "--controller", metavar="HOST:PORT",
+        help="serve only the controller sending from this address (default: the first that\n"
+        "says hello: a HEARTBEAT of a submarine autopilot, component 1); every other sender\n"
+        "is ignored and counted",
+    )  # fmt: skip
+    parser.add_argument(
+        "--controller-sysid", type=whole(lo=1, hi=255), metavar="N",
+        help="serve only a controller with this MAVLink system id (1-255)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--safe-after", type=number(lo=0.0, hi=3600.0, lo_open=True), default=0.5, metavar="S",
+        help="wall-clock silence of the controller after which the plant gets the safe output\n"
+        "(default 0.5 s; in lockstep a longer one keeps a run repeatable on a stalled machine)",
+    )  # fmt: skip
     timing = parser.add_mutually_exclusive_group()
     timing.add_argument(
         "--lockstep", dest="lockstep", action="store_true", default=True,
@@ -99,11 +114,6 @@ def build_parser() -> argparse.ArgumentParser:
         "--control-rate", type=number(lo=0.0, hi=1000.0, lo_open=True), default=100.0,
         metavar="HZ",
         help="state messages per simulated second (default 100)",
-    )  # fmt: skip
-    parser.add_argument(
-        "--stale-s", type=number(lo=0.0, hi=3600.0, lo_open=True), default=0.5, metavar="S",
-        help="wall-clock silence of the controller after which the plant gets the safe output\n"
-        "(default 0.5 s; in lockstep a longer one keeps a run repeatable on a stalled machine)",
     )  # fmt: skip
     parser.add_argument(
         "--stats-json", type=Path, metavar="FILE",
@@ -149,6 +159,7 @@ def _serve(
         parser.error("--dt must not exceed the control period 1/--control-rate")
     try:
         listen = parse_address(args.listen)
+        controller = None if args.controller is None else parse_address(args.controller)
         node = SimNode(
             SimConfig(
                 listen=listen,
@@ -161,7 +172,9 @@ def _serve(
                 duration_s=args.duration,
                 truth_log=args.truth_log,
                 stats_json=args.stats_json,
-                stale_s=args.stale_s,
+                controller=controller,
+                controller_sysid=args.controller_sysid,
+                stale_s=args.safe_after,
             )
         )
     except (ValueError, OSError) as exc:
@@ -214,6 +227,7 @@ def main(argv: list[str] | None = None) -> int:
             row[TRUTH["t"]] = t
             row[TRUTH["eta"]], row[TRUTH["nu"]] = state.eta, state.nu
             row[TRUTH["actuators"]] = state.actuators
+            row[TRUTH["cmd_state_t"]] = np.nan  # open loop: no reply to any state
             if k < n:
                 state = plant.step(state, args.open_loop, t, args.dt, params, dist)
             # the command applied over [t, t + dt], as the plant accepted it
