@@ -139,7 +139,8 @@ class RollMasses:
 
 @dataclass(frozen=True)
 class Operating:
-    """What a mission may ask of the vehicle: the depth band, speeds, climb and turn limits.
+    """What a mission may ask of the vehicle: the depth band, speeds, climb and turn limits,
+    and how far from home it may go.
 
     The planner refuses missions outside them (auv_core/mission/planner.py)."""
 
@@ -149,6 +150,7 @@ class Operating:
     min_speed_m_s: float = num(POS)
     max_climb_rad: float = num(POS)
     min_turn_radius_m: float = num(POS)
+    max_range_m: float = num(POS)
 
 
 @dataclass(frozen=True)

@@ -269,11 +269,15 @@ def _with_speed(speed: float) -> list[MissionItem]:
 @pytest.mark.parametrize(
     ("items", "result", "text"),
     [
+        (_replace(2, x=200_000_000), mavlink.MAV_MISSION_INVALID_PARAM5_X,  # 20 km north
+         "item 2: 20000.0 m from home, beyond the vehicle's 10000 m range"),
+        (_replace(1, frame=6, x=432_000_000, y=-1_000_000_000),  # 100 deg west of home
+         mavlink.MAV_MISSION_INVALID_PARAM6_Y, "m from home, beyond the vehicle's 10000 m range"),
         (_with_speed(1e-30), mavlink.MAV_MISSION_INVALID_PARAM2,
          "item 1: speed 1e-30 m/s below the vehicle's 0.3 m/s minimum"),
     ],
 )  # fmt: skip
-def test_a_mission_too_slow_to_steer_is_refused(
+def test_a_mission_outside_the_operating_area_or_too_slow_is_refused(
     ground: Controller, items: list[MissionItem], result: int, text: str
 ) -> None:
     ep = _client(ground.address)

@@ -26,12 +26,12 @@ What the vehicle can fly (:class:`MissionLimits`: the vehicle file's ``[operatin
 the guidance's surge cap GDN_UMAX) is checked by :func:`plan_mission`, which refuses
 (:class:`MissionRefused`, naming the item and the field at fault) a speed above the lower of
 GDN_UMAX and ``operating.max_speed_m_s`` or below ``min_speed_m_s`` (too slow to steer), a
-waypoint outside [``min_depth_m``, ``max_depth_m``], and a leg or corner whose path would
-climb or descend steeper than ``max_climb_rad``. The controller applies the same check to
-every upload, so such a mission is refused with a MISSION_ACK error before it ever replaces
-the active one. Turns that the acceptance radius cannot hold (the blend starts outside it) or
-that the legs are too short for (blended tighter than the minimum turn radius) are flown and
-reported as warnings.
+waypoint outside [``min_depth_m``, ``max_depth_m``] or farther than ``max_range_m`` from
+home, and a leg or corner whose path would climb or descend steeper than
+``max_climb_rad``. The controller applies the same check to every upload, so such a mission
+is refused with a MISSION_ACK error before it ever replaces the active one. Turns that the
+acceptance radius cannot hold (the blend starts outside it) or that the legs are too short
+for (blended tighter than the minimum turn radius) are flown and reported as warnings.
 
 "Item reached" is the vehicle's, not the reference's (controller_service/autopilot.py): within
 the item's acceptance radius, or past the plane through the waypoint normal to the bisector
@@ -75,6 +75,7 @@ class MissionLimits:
     max_climb_rad: float = 0.5 * math.pi
     min_turn_radius_m: float = 0.0
     min_speed_m_s: float = 0.0
+    max_range_m: float = math.inf  # horizontal distance from home
 
 
 def mission_limits(vehicle: VehicleParams, u_max_m_s: float) -> MissionLimits:
@@ -86,8 +87,8 @@ def mission_limits(vehicle: VehicleParams, u_max_m_s: float) -> MissionLimits:
         speed, source = op.max_speed_m_s, "operating.max_speed_m_s"
     return MissionLimits(max_speed_m_s=speed, speed_source=source, min_depth_m=op.min_depth_m,
                          max_depth_m=op.max_depth_m, max_climb_rad=op.max_climb_rad,
-                         min_turn_radius_m=op.min_turn_radius_m,
-                         min_speed_m_s=op.min_speed_m_s)  # fmt: skip
+                         min_turn_radius_m=op.min_turn_radius_m, min_speed_m_s=op.min_speed_m_s,
+                         max_range_m=op.max_range_m)  # fmt: skip
 
 
 NO_LIMITS = MissionLimits()
@@ -271,6 +272,10 @@ def plan_mission(
         if item.command not in (Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME):
             raise MissionError(f"item {item.seq}: command {item.command} cannot be followed")
         p = item_position(item, home)
+        if math.hypot(p[0], p[1]) > limits.max_range_m:
+            raise _refuse(item.seq, "x" if abs(p[0]) >= abs(p[1]) else "y",
+                          f"{_m(math.hypot(p[0], p[1]))} m from home, beyond the vehicle's "
+                          f"{limits.max_range_m:.0f} m range")  # fmt: skip
         if p[2] > limits.max_depth_m:
             raise _refuse(item.seq, "z", f"depth {_m(p[2])} m below the vehicle's "
                           f"{limits.max_depth_m:.1f} m maximum")  # fmt: skip
