@@ -96,6 +96,10 @@ def _die_with_parent() -> None:
         pass
 
 
+#: The simulator's --safe-after in a lockstep run (s of wall-clock silence).
+LOCKSTEP_SAFE_AFTER_S = 60.0
+
+
 def exe(name: str) -> str:
     local = Path(sys.executable).parent / name
     return str(local) if local.exists() else name
@@ -113,6 +117,11 @@ def run_processes(spec: RunSpec, workdir: Path, *, quiet: bool = False) -> dict[
         "--control-rate", rate, "--dt", f"{spec.dt_s:g}", "--truth-log", str(truth),
         "--stats-json", str(stats), "--realtime" if spec.realtime else "--lockstep",
     ]  # fmt: skip
+    if not spec.realtime:
+        # A lockstep study waits for its controller: a busy machine stalling it past the
+        # default 0.5 s would put the plant on the safe output and the run would no longer be
+        # the same run. A controller that died is caught here anyway (RunError).
+        sim_cmd += ["--safe-after", f"{LOCKSTEP_SAFE_AFTER_S:g}"]
     ctl_cmd = [
         exe("auv-controller"), "--vehicle", f"127.0.0.1:{sim_port}",
         "--ground", f"127.0.0.1:{ground_port}", "--method", spec.method,

@@ -365,8 +365,9 @@ class RecordingSession(Session):
 class PairSpec:
     """One controller + lockstep simulator pair: the extra arguments of each, and its directory.
 
-    Both get their ports; the simulator gets ``--lockstep`` and ``--truth-log truth.arrows`` in
-    ``workdir``, the controller ``--mission-store none``. ``prepare(pair)`` runs once the
+    Both get their ports; the simulator gets ``--lockstep``, a ``--safe-after`` as long as a
+    stall's allowance and ``--truth-log truth.arrows`` in ``workdir``, the controller
+    ``--mission-store none``. ``prepare(pair)`` runs once the
     controller answers on its ground port and before the simulator starts: what it sets up (a
     mission uploaded, armed and started) then begins at the simulation's first state, the same
     simulated instant in every run, not after however much wall time the ground link took.
@@ -442,7 +443,10 @@ def lockstep_pairs(module_processes: Processes) -> Iterator[StartPairs]:
             if spec.prepare is not None:
                 spec.prepare(pair)
             pair.sim = module_processes.simulator(
-                "--lockstep", "--truth-log", str(pair.truth), *spec.sim_args,
+                # A stalled machine must not put a lockstep pair on the safe output: the
+                # tests judge the flight, not a 0.5 s wall-clock silence.
+                "--lockstep", "--safe-after", f"{scale(60.0):g}", "--truth-log", str(pair.truth),
+                *spec.sim_args,
                 port=ctl.vehicle_port, log=spec.workdir / "sim.log", preexec_fn=same_core(k),
             )  # fmt: skip
         for pair in pairs:

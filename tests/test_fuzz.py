@@ -187,9 +187,9 @@ def _run(lockstep_pairs: StartPairs, tmp: Path, socket_name: str, n: int) -> Non
     well past the flood, so the flood is always inside the run however busy the machine is.
     """
     datagrams = list(generate(socket_name, n))  # before the runs: they share the cores
-    # --safe-after: a stall of this busy machine past the default 0.5 s of wall time would put
-    # either plant on the safe output, and the runs would differ for a reason not the flood's.
-    args = dict(sim_args=("--scenario", "2", "--duration", "100000", "--safe-after", "600"),
+    # (lockstep_pairs gives both a long --safe-after: a stall of this busy machine must not put
+    # either plant on the safe output, or the runs would differ for a reason not the flood's.)
+    args = dict(sim_args=("--scenario", "2", "--duration", "100000"),
                 ctl_args=("--scenario", "2", "--autostart"))  # fmt: skip
     clean, fuzzed = lockstep_pairs(
         [PairSpec(tmp / "clean", **args), PairSpec(tmp / "fuzzed", **args)]  # type: ignore[arg-type]
