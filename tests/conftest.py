@@ -346,6 +346,32 @@ def as_sent(items: Sequence[Any]) -> list[Any]:
     return out
 
 
+def upload_by_hand(ep: Any, items: Sequence[Any]) -> tuple[int, list[str]]:
+    """Upload ``items`` through the endpoint ``ep`` by hand, message by message: the
+    MISSION_ACK type, and the whole STATUSTEXTs up to one that says the upload was refused (or
+    an ACCEPTED ACK, or 10 s, scaled, after another ACK)."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from auv_core.link.codec import TextAssembler, encode_mission_item
+
+    ep.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
+    joiner, texts, result = TextAssembler(), [], None
+    deadline = time.monotonic() + scale(30.0)
+    while time.monotonic() < deadline:
+        for msg, _ in ep.poll(0.1):
+            kind = msg.get_type()
+            if kind == "MISSION_REQUEST_INT" and result is None:
+                ep.send(encode_mission_item(items[msg.seq], (1, 1)))
+            elif kind == "MISSION_ACK" and result is None:
+                result, deadline = int(msg.type), time.monotonic() + scale(10.0)
+            elif kind == "STATUSTEXT" and (text := joiner.add(msg)) is not None:
+                texts.append(text)
+        if result == mavlink.MAV_MISSION_ACCEPTED or any("upload refused" in t for t in texts):
+            break
+    assert result is not None, "no MISSION_ACK"
+    return result, texts
+
+
 # -- a ground station that keeps everything ----------------------------------------------------
 class RecordingSession(Session):
     """A ground station's session that also keeps every message it receives, in order."""

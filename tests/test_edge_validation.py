@@ -12,11 +12,10 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import Controller, Processes, run_program, scale
+from conftest import Controller, Processes, run_program, scale, upload_by_hand
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (MAVLink 2 before pymavlink loads)
-from auv_core.link.codec import TextAssembler, encode_mission_item
 from auv_core.link.commands import (
     ACCEPTED,
     ARM_DISARM,
@@ -115,25 +114,10 @@ def _client(address: str) -> Endpoint:
     return Endpoint.connect(parse_address(address), sysid=255, compid=190)
 
 
-def _upload_raw(ep: Endpoint, items: list[MissionItem]) -> tuple[int, list[str]]:
-    """Upload by hand: the MISSION_ACK type, and the whole STATUSTEXTs up to one that says the
-    upload was refused (or an ACCEPTED ACK, or 10 s, scaled, after another ACK)."""
-    ep.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
-    joiner, texts, result = TextAssembler(), [], None
-    deadline = time.monotonic() + scale(30.0)
-    while time.monotonic() < deadline:
-        for msg, _ in ep.poll(0.1):
-            kind = msg.get_type()
-            if kind == "MISSION_REQUEST_INT" and result is None:
-                ep.send(encode_mission_item(items[msg.seq], (1, 1)))
-            elif kind == "MISSION_ACK" and result is None:
-                result, deadline = int(msg.type), time.monotonic() + scale(10.0)
-            elif kind == "STATUSTEXT" and (text := joiner.add(msg)) is not None:
-                texts.append(text)
-        if result == mavlink.MAV_MISSION_ACCEPTED or any("upload refused" in t for t in texts):
-            break
-    assert result is not None, "no MISSION_ACK"
-    return result, texts
+def _with_speed(speed: float) -> list[MissionItem]:
+    speed_item = MissionItem(1, 2, 178, 0, 1, 1.0, speed, -1.0, 0.0, 0, 0, 0.0)
+    items = [GOOD[0], speed_item, *GOOD[1:]]
+    return [MissionItem(**{**it.__dict__, "seq": k}) for k, it in enumerate(items)]  # type: ignore[arg-type]
 
 
 def _replace(i: int, **kw: object) -> list[MissionItem]:
@@ -157,6 +141,13 @@ def _replace(i: int, **kw: object) -> list[MissionItem]:
          "item 2: param1 loiter time -5 s"),
         (_replace(2, param2=1e30), mavlink.MAV_MISSION_INVALID_PARAM2,
          "item 2: param2 acceptance radius 1e+30 m"),
+        # outside the vehicle's operating area, or too slow to steer
+        (_replace(2, x=200_000_000), mavlink.MAV_MISSION_INVALID_PARAM5_X,  # 20 km north
+         "item 2: 20000.0 m from home, beyond the vehicle's 10000 m range"),
+        (_replace(1, frame=6, x=432_000_000, y=-1_000_000_000),  # 100 deg west of home
+         mavlink.MAV_MISSION_INVALID_PARAM6_Y, "m from home, beyond the vehicle's 10000 m range"),
+        (_with_speed(1e-30), mavlink.MAV_MISSION_INVALID_PARAM2,
+         "item 1: speed 1e-30 m/s below the vehicle's 0.3 m/s minimum"),
     ],
 )  # fmt: skip
 def test_a_hostile_mission_is_refused_and_the_valid_one_stays_flyable(
@@ -165,7 +156,7 @@ def test_a_hostile_mission_is_refused_and_the_valid_one_stays_flyable(
     ep = _client(ground.address)
     try:
         upload(ep, GOOD, timeout_s=scale(30.0))
-        got, texts = _upload_raw(ep, items)
+        got, texts = upload_by_hand(ep, items)
         assert got == result
         assert any(text in t for t in texts), texts
         assert [(it.command, it.param1, it.z) for it in download(ep, timeout_s=scale(30.0))] == [
@@ -188,7 +179,7 @@ def test_an_unwritable_store_fails_the_upload_and_the_controller_runs_on(
     ctl = processes.controller("--mission-store", str(blocker / "mission.waypoints"))
     ep = _client(ctl.address)
     try:
-        got, texts = _upload_raw(ep, GOOD)
+        got, texts = upload_by_hand(ep, GOOD)
         assert got == mavlink.MAV_MISSION_ERROR
         assert any("mission store" in t and "cannot be written" in t for t in texts), texts
         assert download(ep, timeout_s=scale(30.0)) == []  # nothing was accepted
@@ -258,34 +249,3 @@ def test_a_bad_number_on_the_command_line_is_a_usage_error(
     assert out.returncode == 2, out.stderr
     assert "Traceback" not in out.stderr
     assert "usage:" in out.stderr and option in out.stderr and value in out.stderr, out.stderr
-
-
-def _with_speed(speed: float) -> list[MissionItem]:
-    speed_item = MissionItem(1, 2, 178, 0, 1, 1.0, speed, -1.0, 0.0, 0, 0, 0.0)
-    items = [GOOD[0], speed_item, *GOOD[1:]]
-    return [MissionItem(**{**it.__dict__, "seq": k}) for k, it in enumerate(items)]  # type: ignore[arg-type]
-
-
-@pytest.mark.parametrize(
-    ("items", "result", "text"),
-    [
-        (_replace(2, x=200_000_000), mavlink.MAV_MISSION_INVALID_PARAM5_X,  # 20 km north
-         "item 2: 20000.0 m from home, beyond the vehicle's 10000 m range"),
-        (_replace(1, frame=6, x=432_000_000, y=-1_000_000_000),  # 100 deg west of home
-         mavlink.MAV_MISSION_INVALID_PARAM6_Y, "m from home, beyond the vehicle's 10000 m range"),
-        (_with_speed(1e-30), mavlink.MAV_MISSION_INVALID_PARAM2,
-         "item 1: speed 1e-30 m/s below the vehicle's 0.3 m/s minimum"),
-    ],
-)  # fmt: skip
-def test_a_mission_outside_the_operating_area_or_too_slow_is_refused(
-    ground: Controller, items: list[MissionItem], result: int, text: str
-) -> None:
-    ep = _client(ground.address)
-    try:
-        upload(ep, GOOD, timeout_s=scale(30.0))
-        got, texts = _upload_raw(ep, items)
-        assert got == result
-        assert any(text in t for t in texts), texts
-        assert len(download(ep, timeout_s=scale(30.0))) == len(GOOD)  # the old mission stays
-    finally:
-        ep.close()

@@ -70,15 +70,21 @@ def test_scenario2_uploads_whole_through_20_percent_loss_both_ways(
     assert "mission of 102 items accepted" in ctl.text()
 
 
-def test_an_upload_cut_off_midway_fails_clearly_and_leaves_the_old_mission(
-    processes: Processes,
-) -> None:
+def _controller_flying_the_square(processes: Processes) -> Controller:
+    """A controller with the square mission uploaded (cleanly): the one a lossy link must keep."""
     ctl = processes.controller("--mission-store", "none")
     ep = _ep(ctl)
     try:
         upload(ep, read_mission(SQUARE), timeout_s=scale(30.0))
     finally:
         ep.close()
+    return ctl
+
+
+def test_an_upload_cut_off_midway_fails_clearly_and_leaves_the_old_mission(
+    processes: Processes,
+) -> None:
+    ctl = _controller_flying_the_square(processes)
     before = _mission_of(ctl)
     with LossyProxy(_ground_port(ctl), seed=4) as proxy:
 
@@ -98,12 +104,7 @@ def test_an_upload_cut_off_midway_fails_clearly_and_leaves_the_old_mission(
 def test_clear_is_resent_until_acknowledged(processes: Processes) -> None:
     """The first CLEAR_ALLs clear the vehicle but their ACKs are lost; the client keeps
     sending, and reports success once an ACK comes through."""
-    ctl = processes.controller("--mission-store", "none")
-    ep = _ep(ctl)
-    try:
-        upload(ep, read_mission(SQUARE), timeout_s=scale(30.0))
-    finally:
-        ep.close()
+    ctl = _controller_flying_the_square(processes)
     with LossyProxy(_ground_port(ctl), down=Impairment(loss=1.0), seed=5) as proxy:
 
         def heal() -> None:  # the downlink comes back once the vehicle has cleared

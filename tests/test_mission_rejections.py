@@ -12,12 +12,12 @@ import math
 import time
 
 import pytest
-from conftest import Processes, scale
+from conftest import Processes, scale, upload_by_hand
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (MAVLink 2 before pymavlink loads)
 from auv_core.link import param_client
-from auv_core.link.codec import TextAssembler, encode_mission_item
+from auv_core.link.codec import encode_mission_item
 from auv_core.link.endpoint import Endpoint, parse_address
 from auv_core.link.mission_client import download, upload
 from auv_core.mission.items import MissionItem
@@ -113,27 +113,6 @@ def test_an_upload_that_stops_mid_way_times_out_and_the_mission_stays(ground: st
         ep.close()
 
 
-def _upload_refused(ep: Endpoint, items: list[MissionItem]) -> tuple[int, list[str]]:
-    """Upload by hand; the MISSION_ACK type and the whole STATUSTEXTs that came with it (until
-    one says the upload was refused, or 10 s (scaled) after the ACK)."""
-    ep.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), 0))
-    joiner, texts, result = TextAssembler(), [], None
-    deadline = time.monotonic() + scale(30.0)
-    while time.monotonic() < deadline:
-        for msg, _ in ep.poll(0.1):
-            kind = msg.get_type()
-            if kind == "MISSION_REQUEST_INT" and result is None:
-                ep.send(encode_mission_item(items[msg.seq], (1, 1)))
-            elif kind == "MISSION_ACK" and result is None:
-                result, deadline = int(msg.type), time.monotonic() + scale(10.0)
-            elif kind == "STATUSTEXT" and (text := joiner.add(msg)) is not None:
-                texts.append(text)
-        if result is not None and any("upload refused" in t for t in texts):
-            break
-    assert result is not None, "no MISSION_ACK"
-    return result, texts
-
-
 SPEED = MissionItem(1, 2, 178, 0, 1, 1.0, 2.0, -1.0, 0.0, 0, 0, 0.0)  # DO_CHANGE_SPEED 2 m/s
 
 
@@ -162,7 +141,7 @@ def test_a_mission_beyond_the_vehicle_is_refused_naming_the_item(  # type: ignor
     ep = _client(ground)
     try:
         upload(ep, GOOD, timeout_s=scale(30.0))
-        got, texts = _upload_refused(ep, items)
+        got, texts = upload_by_hand(ep, items)
         assert got == result
         assert any(text in t for t in texts), texts
         assert [it.z for it in download(ep, timeout_s=scale(30.0))] == [
@@ -178,7 +157,7 @@ def test_the_speed_limit_is_gdn_umax_as_it_is_now(ground: str) -> None:
     try:
         assert _upload_raw(ep, slow) == mavlink.MAV_MISSION_ACCEPTED  # 1.2 <= 1.5
         assert param_client.set(ep, "GDN_UMAX", 1.0, scale(30.0)) == pytest.approx(1.0)
-        got, texts = _upload_refused(ep, slow)
+        got, texts = upload_by_hand(ep, slow)
         assert got == mavlink.MAV_MISSION_INVALID_PARAM2
         assert any("item 1: speed 1.2 m/s above the vehicle's 1.0 m/s (GDN_UMAX)" in t
                    for t in texts), texts  # fmt: skip
