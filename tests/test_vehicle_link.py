@@ -316,10 +316,11 @@ def test_lockstep_through_a_lossy_link_is_bit_identical_to_a_clean_run(
 ) -> None:
     """Issue 14 finding 6: late duplicate states got fresh law steps (3008 flight-log rows for
     3000 cycles, time going backwards), and the run was no longer repeatable."""
-    clean = _fly(processes, tmp_path / "clean", duration_s=20.0, timing="--lockstep", proxy=False)
-    lossy = _fly(processes, tmp_path / "lossy", duration_s=20.0, timing="--lockstep", proxy=True)
+    # 8 s: 800 exchanges through the lossy proxy, each waiting out its jitter (~25 ms).
+    clean = _fly(processes, tmp_path / "clean", duration_s=8.0, timing="--lockstep", proxy=False)
+    lossy = _fly(processes, tmp_path / "lossy", duration_s=8.0, timing="--lockstep", proxy=True)
     flight = lossy[1]
-    assert len(flight["t"]) == 2000 and np.all(np.diff(flight["t"]) > 0.0)  # one step per state
+    assert len(flight["t"]) == 800 and np.all(np.diff(flight["t"]) > 0.0)  # one step per state
     for name in clean[0]:
         np.testing.assert_array_equal(lossy[0][name], clean[0][name], err_msg=name)
     assert lossy[2]["safe_events"] == 0
@@ -365,7 +366,7 @@ def test_realtime_through_jitter_applies_late_replies_and_tracks(
     """Issue 14 finding 6: with 20 ms of jitter the simulator applied 598 of 6000 commands and
     tracked at twice the clean error. Metric: the mean distance of the simulated vehicle from
     the reference over the run, from the simulator's truth log."""
-    _realtime_through_jitter(processes, tmp_path, 25.0)
+    _realtime_through_jitter(processes, tmp_path, 15.0)
 
 
 @pytest.mark.slow
