@@ -33,6 +33,7 @@ not writable). :func:`read_columns` is the one reader of all three formats.
 from __future__ import annotations
 
 import os
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -119,6 +120,7 @@ class TableLog:
     ) -> None:
         self.path, self.columns, self.what = path, tuple(columns), what
         self.rows = 0  #: rows appended so far (written or, with no path, only counted)
+        self.failed: str | None = None  #: why the log stopped being written (a full disk)
         self._prepare, self._time = prepare, time_index
         self._npz_arrays = npz_arrays or _arrays_of_columns(self.columns)
         self._closed = False
@@ -172,16 +174,23 @@ class TableLog:
         block = self._buf[: self._n]
         if self._prepare is not None:
             self._prepare(block)
-        if self._format == "csv":
-            self._write(self._fd, csv_rows(block).encode("ascii"))
-        else:
-            import pyarrow as pa
+        try:
+            if self._format == "csv":
+                self._write(self._fd, csv_rows(block).encode("ascii"))
+            else:
+                import pyarrow as pa
 
-            cols = np.ascontiguousarray(block.T)  # pa.array of each row of it: no copy
-            batch = pa.RecordBatch.from_arrays([pa.array(c) for c in cols], schema=self._schema)
-            # malloc's heap, which reuses the same few blocks batch after batch: Arrow's default
-            # pool (mimalloc) holds on to pages, a step in the resident memory now and then.
-            self._write(self._fd, batch.serialize(memory_pool=pa.system_memory_pool()))
+                cols = np.ascontiguousarray(block.T)  # pa.array of each row of it: no copy
+                batch = pa.RecordBatch.from_arrays([pa.array(c) for c in cols],
+                                                   schema=self._schema)  # fmt: skip
+                # malloc's heap, which reuses the same few blocks batch after batch: Arrow's
+                # default pool (mimalloc) holds on to pages, a step in the resident memory.
+                self._write(self._fd, batch.serialize(memory_pool=pa.system_memory_pool()))
+        except OSError as exc:  # a full disk must not stop the vehicle: the log stops instead
+            self.failed = f"{self.what} {self.path}: stopped at row {self.rows}: {exc.strerror}"
+            print(f"error: {self.failed}", file=sys.stderr, flush=True)
+            os.close(self._fd)
+            self._fd = None
         self._n = 0
 
     @staticmethod
@@ -201,9 +210,15 @@ class TableLog:
         if self._fd is None or self.path is None:
             return
         self.flush()
-        if self._format == "arrow":
-            self._write(self._fd, b"\xff\xff\xff\xff\x00\x00\x00\x00")  # end of stream
-        os.fsync(self._fd)
+        if self._fd is None:  # the disk filled up: what was written stays readable
+            return
+        try:
+            if self._format == "arrow":
+                self._write(self._fd, b"\xff\xff\xff\xff\x00\x00\x00\x00")  # end of stream
+            os.fsync(self._fd)
+        except OSError as exc:
+            self.failed = f"{self.what} {self.path}: not closed cleanly: {exc.strerror}"
+            print(f"error: {self.failed}", file=sys.stderr, flush=True)
         os.close(self._fd)
         self._fd = None
         if self._file != self.path:

@@ -302,3 +302,20 @@ def test_running_percentiles_match_numpy_within_their_bins() -> None:
     for bad in (-1e-3, float("nan")):
         with pytest.raises(ValueError):
             acc.append(bad)
+
+
+def test_a_full_disk_stops_the_log_not_the_run(tmp_path: Path) -> None:
+    """A write that fails (ENOSPC, from /dev/full) ends the log with its reason; appending
+    and closing go on without raising, so the process that logs keeps running."""
+    import os
+
+    from auv_core.tablelog import TableLog
+
+    log = TableLog(tmp_path / "log.csv", ["t", "a"])
+    os.close(log._fd)  # type: ignore[arg-type]
+    log._fd = os.open("/dev/full", os.O_WRONLY)
+    for k in range(3000):  # more than a batch: a write is attempted and fails
+        log.append(np.array([k * 0.01, 1.0]))
+    log.close()
+    assert log.failed is not None and "stopped at row" in log.failed
+    assert log.rows == 3000
