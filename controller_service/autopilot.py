@@ -1,20 +1,40 @@
 """The vehicle's modes and what each one follows: a pure state machine between commands and law.
 
-Modes (HEARTBEAT custom_mode; DO_SET_MODE with MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
+The modes (controller_service/modes.py holds their table: wire numbers, standard modes, names):
 
-* ``MANUAL`` (0), the stop mode: no reference, the safe output (zero thrust, rudder and masses
+* ``MANUAL``, the stop mode: no reference, the safe output (zero thrust, rudder and masses
   centred). The mode at boot.
-* ``HOLD`` (1): an orbit of ``hold_radius_m`` at ``hold_speed_m_s`` from where the vehicle is,
+* ``HOLD``: an orbit of ``hold_radius_m`` at ``hold_speed_m_s`` from where the vehicle is,
   at its depth, turning to starboard. An underactuated torpedo cannot hover; circling is how it
-  stays put. A mission that ends, or is replaced while running, falls back to it.
-* ``MISSION`` (2): the active mission's trajectory (auv_core/mission/planner.py), from the
+  stays put. A mission that ends, or is replaced while running, falls back to it. Holding
+  during a mission is its pause: the mission keeps its progress (the current item).
+* ``MISSION``: the active mission's trajectory (auv_core/mission/planner.py), from the
   current item; from where the vehicle is, by a transit leg, when that item's point is more
   than ``TRANSIT_M`` away (closer, the reference starts on the path and the law closes the
   gap, as in the paper's scenarios). With ``--scenario`` the paper's analytic reference is
-  followed instead.
+  followed instead. Mission mode after a pause resumes from the current item; after the
+  mission has completed it starts it again from item 0.
+* ``RTL``: back to home (the NED origin) at the present depth, then up to the surface along
+  the heading it arrived on, then the safe output at the surface (a vehicle on the surface
+  is one that can be recovered, and a low battery, which calls :meth:`Autopilot.
+  return_to_launch`, should not orbit at depth until it is flat).
+* ``SURFACE``: up to the surface along the present heading, then the safe output.
+* ``GOTO`` (DO_REPOSITION): to a point at a depth (the present one unless given), then an
+  orbit of ``hold_radius_m`` centred on the point. It enters the orbit on its tangent (the
+  transit ends on the circle, heading along it); from closer than ``GOTO_NEAR`` radii it
+  goes to the point itself and orbits through it.
 
-Nothing moves unless armed. Arming in HOLD or MISSION starts that mode's reference at the next
-state; MISSION_START sets the first item and enters MISSION (armed only); DO_SET_MISSION_CURRENT
+RTL, surface and goto are planned with the mission planner (synthetic NAV_WAYPOINT and
+DO_CHANGE_SPEED items), so the vehicle's limits apply to them as to a mission: a point out of
+range or depth, or a leg steeper than the vehicle climbs, is refused (DENIED, with why). The
+surface is ``min_depth_m`` of the limits (0 without), reached at ``SURFACE_CLIMB`` of the
+vehicle's steepest climb. A speed change (DO_CHANGE_SPEED) applies to what is followed now
+(a mission's legs from here to the next speed item, an orbit, a transit) until the next mode
+change, as the spec says.
+
+Nothing moves unless armed. Arming in a mode starts that mode's reference at the next state
+(RTL, surface and goto are taken only while armed: they act from where the vehicle is);
+MISSION_START sets the first item and enters MISSION (armed only); DO_SET_MISSION_CURRENT
 moves the current item and, while a mission runs, restarts its reference from that item.
 Whenever a new reference starts, ``fresh`` tells the caller to reset the law's memory (its
 integrals and fractional history belong to the old reference).
@@ -38,19 +58,28 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
-from enum import IntEnum
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from auv_core.kinematics import FloatArray
 from auv_core.mission.errors import MissionError
-from auv_core.mission.items import MissionItem
-from auv_core.mission.planner import NO_LIMITS, Home, MissionLimits, MissionPlan, plan_mission
+from auv_core.mission.items import Command, Frame, MissionItem, xy_to_int
+from auv_core.mission.planner import (
+    DEFAULT_SPEED,
+    NO_LIMITS,
+    Home,
+    MissionLimits,
+    MissionPlan,
+    plan_mission,
+)
 from auv_core.trajectories import Reference, ReferenceSample, tangent_attitude
+from controller_service.modes import Mode
+
+__all__ = ["Autopilot", "Mode", "Orbit"]
 
 # MAV_RESULT values (kept here so this module stays free of the wire).
-ACCEPTED, TEMPORARILY_REJECTED, DENIED = 0, 1, 2
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, FAILED = 0, 1, 2, 4
 # MAV_SEVERITY values.
 CRITICAL, ERROR, WARNING, NOTICE, INFO = 2, 3, 4, 5, 6
 # MISSION_STATE values of MISSION_CURRENT.
@@ -58,12 +87,10 @@ NO_MISSION, NOT_STARTED, ACTIVE, PAUSED, COMPLETE = 1, 2, 3, 4, 5
 
 
 TRANSIT_M = 20.0  # m: farther than this from a mission's start, go there first
-
-
-class Mode(IntEnum):
-    MANUAL = 0
-    HOLD = 1
-    MISSION = 2
+SURFACE_CLIMB = 0.75  # of the vehicle's steepest climb: the climb to the surface
+SURFACE_DONE_M = 0.5  # m: at most this deep is at the surface already
+GOTO_NEAR = 1.2  # orbit radii: closer to a goto's point, orbit through it, not round it
+GUIDED = (Mode.RTL, Mode.SURFACE, Mode.GOTO)  # the modes that follow a plan of their own
 
 
 @dataclass(frozen=True)
@@ -158,6 +185,53 @@ class _Clocked:
                                p_ddot=s.p_ddot * self.pace**2)  # fmt: skip
 
 
+def _waypoint(point: Sequence[float]) -> MissionItem:
+    """A synthetic NAV_WAYPOINT at north, east, down (local frame), default acceptance."""
+    frame = Frame.LOCAL_NED
+    return MissionItem(seq=0, frame=frame, command=Command.NAV_WAYPOINT, current=0,
+                       autocontinue=1, param1=0.0, param2=0.0, param3=0.0, param4=math.nan,
+                       x=xy_to_int(float(point[0]), frame), y=xy_to_int(float(point[1]), frame),
+                       z=float(point[2]))  # fmt: skip
+
+
+def _speed_item(seq: int, speed_m_s: float) -> MissionItem:
+    """A synthetic DO_CHANGE_SPEED (ground speed) of ``speed_m_s``."""
+    return MissionItem(seq=seq, frame=Frame.MISSION, command=Command.DO_CHANGE_SPEED, current=0,
+                       autocontinue=1, param1=1.0, param2=speed_m_s, param3=-1.0, param4=0.0,
+                       x=0, y=0, z=0.0)  # fmt: skip
+
+
+def _orbit_entry(here: FloatArray, centre: Sequence[float], radius: float) -> tuple[
+        tuple[float, float], float]:  # fmt: skip
+    """Where a straight leg from ``here`` meets the starboard circle round ``centre`` on its
+    tangent, and the heading there: the point T of the circle with (T - here) normal to
+    (T - centre), of the two the one an :class:`Orbit` from T turns round ``centre``."""
+    dn, de = float(here[0]) - centre[0], float(here[1]) - centre[1]
+    d = math.hypot(dn, de)
+    beta, alpha = math.atan2(de, dn), math.acos(min(radius / d, 1.0))
+    best: tuple[float, tuple[float, float], float] | None = None
+    for side in (1.0, -1.0):
+        tn = centre[0] + radius * math.cos(beta + side * alpha)
+        te = centre[1] + radius * math.sin(beta + side * alpha)
+        psi = math.atan2(te - float(here[1]), tn - float(here[0]))
+        miss = math.hypot(tn - radius * math.sin(psi) - centre[0],
+                          te + radius * math.cos(psi) - centre[1])  # fmt: skip
+        if best is None or miss < best[0]:
+            best = (miss, (tn, te), psi)
+    assert best is not None
+    return best[1], best[2]
+
+
+@dataclass(frozen=True)
+class _Guided:
+    """What RTL, surface or goto is to do: the kind, and a goto's point and orbit."""
+
+    mode: Mode
+    target: tuple[float, float, float | None] = (0.0, 0.0, None)  # a goto's north, east, depth
+    speed_m_s: float | None = None  # a goto's speed (None: the default)
+    radius_m: float | None = None  # a goto's orbit radius (None: hold_radius_m)
+
+
 class Autopilot:
     def __init__(
         self,
@@ -174,19 +248,27 @@ class Autopilot:
         self.hold_radius_m, self.hold_speed_m_s = hold_radius_m, hold_speed_m_s
         self.armed = False
         self.mode = Mode.MANUAL
+        self.intended = Mode.MANUAL  # the mode last commanded (CURRENT_MODE)
         self.current = 0
         self.complete = False
         self.events: list[tuple[int, str]] = []
         self.reached: list[int] = []
         self.fresh = False
+        self.speed_m_s: float | None = None  # DO_CHANGE_SPEED's, until the next mode change
         self._items: tuple[MissionItem, ...] = ()
         self._plan: MissionPlan | None = None
         self._run: MissionPlan | None = None  # the plan being followed (may start with a transit)
         self._plan_error: str | None = "no mission"
         self._active: _Clocked | None = None
         self._pending = False  # start the mode's reference at the next state
+        self._respeed = False  # rebuild the reference at the next state (a new speed)
         self._next_point = 0
         self._last_item: int | None = None  # MISSION_START's last item, if not the end
+        self._guided: _Guided | None = None  # what RTL, surface or goto is doing
+        self._after: Orbit | None = None  # a goto's orbit, once its transit is done
+        self._paused: _Guided | None = None  # a goto paused (DO_PAUSE_CONTINUE continues it)
+        self._stopped = False  # RTL or surface done: the safe output, at the surface
+        self._here: tuple[float, FloatArray] | None = None  # the latest (t, eta) stepped
         self.set_mission(mission, quiet=True)
         if autostart:
             self.mode = Mode.MISSION
@@ -213,11 +295,17 @@ class Autopilot:
 
     @property
     def following(self) -> bool:
-        return self.armed and self.mode != Mode.MANUAL
+        return self.armed and self.mode != Mode.MANUAL and not self._stopped
 
     def next_point(self) -> FloatArray | None:
-        """North, east, down of the waypoint the mission is heading for (None if none)."""
+        """North, east, down of the waypoint the vehicle is heading for (None if none): the
+        mission's, or the end of a return, climb or goto transit."""
         plan = self._run
+        if self.mode in GUIDED and self._active is not None:
+            ref = self._active.ref
+            if isinstance(ref, MissionPlan):
+                return np.asarray(ref.points[-1])
+            return None
         if plan is None or self.scenario is not None or self.mode != Mode.MISSION:
             return None
         for seq, point in zip(plan.seqs, plan.points, strict=True):
@@ -238,6 +326,10 @@ class Autopilot:
             span = max(active.ref.duration_s - active.tau(t), 0.0)
         times = t + np.arange(0.0, span + step_s, step_s)
         return np.array([active.sample(float(u)).eta_d[:3] for u in times])
+
+    def position(self) -> FloatArray | None:
+        """North, east, down of the latest state (None before the first)."""
+        return None if self._here is None else np.asarray(self._here[1][:3])
 
     def _say(self, text: str, severity: int = INFO) -> None:
         self.events.append((severity, text))
@@ -308,6 +400,9 @@ class Autopilot:
         if not self.armed:
             self.armed = True
             self._say("armed")
+            if self.mode in GUIDED:  # what it was doing was from where it was then
+                self._say(f"{self.mode.name.lower()} ended by the disarm: holding", NOTICE)
+                self.mode = self.intended = Mode.HOLD
             self._enter(self.mode)
         return ACCEPTED
 
@@ -319,11 +414,19 @@ class Autopilot:
         return ACCEPTED
 
     def set_mode(self, mode: int) -> int:
+        """Enter ``mode`` (a :class:`Mode`) as commanded (DO_SET_MODE, the standard modes)."""
         try:
             new = Mode(mode)
         except ValueError:
-            self._say(f"mode {mode} unknown: 0 manual, 1 hold, 2 mission", WARNING)
+            self._say(f"mode {mode} unknown", WARNING)
             return DENIED
+        if new == Mode.GOTO:
+            self._say("goto needs a point: send DO_REPOSITION", WARNING)
+            return DENIED
+        if new == Mode.RTL:
+            return self._guide(_Guided(Mode.RTL), "return to launch", intended=True)
+        if new == Mode.SURFACE:
+            return self._guide(_Guided(Mode.SURFACE), "surface", intended=True)
         if new == Mode.MISSION:
             why = self._mission_ready()
             if why is not None:
@@ -331,9 +434,98 @@ class Autopilot:
                 return DENIED
             if self.complete:
                 self.current, self.complete, self._next_point = 0, False, 0
+        self.intended = new
         if new != self.mode:
-            self._say(f"mode {new.name.lower()}")
+            if new == Mode.HOLD and self.mode == Mode.MISSION and self.following:
+                self._say(f"mission paused at item {self.current}: holding")
+            elif new == Mode.MISSION and self._next_point > 0:
+                self._say(f"mission resumed at item {self.current}")
+            else:
+                self._say(f"mode {new.name.lower()}")
             self._enter(new)
+        return ACCEPTED
+
+    def return_to_launch(self, why: str) -> int:
+        """Return to home at the present depth, then surface (module docstring); a MAV_RESULT.
+
+        For a failsafe: the mode last commanded (CURRENT_MODE's intended mode) stays as it
+        was. TEMPORARILY_REJECTED while disarmed or before the first state."""
+        return self._guide(_Guided(Mode.RTL), f"return to launch ({why})", intended=False)
+
+    def goto(self, north: float, east: float, depth: float | None, *,
+             speed_m_s: float | None = None, radius_m: float | None = None) -> int:  # fmt: skip
+        """DO_REPOSITION: to (north, east) at ``depth`` (None: the present one), at
+        ``speed_m_s`` (None: the default), then orbit the point (``radius_m``, None:
+        hold_radius_m). A MAV_RESULT (DENIED with why for what the vehicle cannot fly)."""
+        if radius_m is not None and radius_m < self.limits.min_turn_radius_m:
+            self._say(f"goto refused: orbit radius {radius_m:g} m below the vehicle's "
+                      f"{self.limits.min_turn_radius_m:g} m turn radius", WARNING)  # fmt: skip
+            return DENIED
+        what = f"goto N {north:.1f} E {east:.1f} m" + (
+            f", depth {depth:.1f} m" if depth is not None else " at the present depth"
+        )
+        job = _Guided(Mode.GOTO, (north, east, depth), speed_m_s, radius_m)
+        return self._guide(job, what, intended=True)
+
+    def pause_continue(self, go_on: bool) -> int:
+        """DO_PAUSE_CONTINUE: pause (hold, a mission's progress and a goto's point kept) or
+        continue what was paused (a goto, else the mission from its current item)."""
+        if not go_on:
+            paused = self._guided if self.mode == Mode.GOTO and self.following else None
+            result = self.set_mode(Mode.HOLD)
+            self._paused = paused
+            return result
+        job, self._paused = self._paused, None
+        if job is not None and self.mode == Mode.HOLD:
+            return self._guide(job, "goto continued", intended=True)
+        if self.mode == Mode.MISSION:
+            return ACCEPTED
+        if self.complete or (not self._items and self.scenario is None):
+            self._say("continue refused: no mission to continue"
+                      + (" (it is complete)" if self.complete else ""), WARNING)  # fmt: skip
+            return FAILED
+        return self.set_mode(Mode.MISSION)
+
+    def change_speed(self, speed_m_s: float | None) -> int:
+        """DO_CHANGE_SPEED as a command: the speed of what is followed now (None: back to
+        its default), until the next mode change. DENIED with why outside the limits."""
+        if not self.following or self._here is None:
+            self._say("speed change refused: nothing is being followed", WARNING)
+            return TEMPORARILY_REJECTED
+        if self.mode == Mode.MISSION and self.scenario is not None:
+            self._say("speed change refused: the scenario's reference has its own time law",
+                      WARNING)  # fmt: skip
+            return DENIED
+        lim = self.limits
+        if speed_m_s is not None and not lim.min_speed_m_s <= speed_m_s <= lim.max_speed_m_s:
+            self._say(f"speed change refused: {speed_m_s:g} m/s is outside the vehicle's "
+                      f"{lim.min_speed_m_s:g}..{lim.max_speed_m_s:g} m/s "
+                      f"({lim.speed_source})", WARNING)  # fmt: skip
+            return DENIED
+        if speed_m_s is not None and speed_m_s <= 0.0:
+            self._say("speed change refused: a torpedo steers only while it moves", WARNING)
+            return DENIED
+        self.speed_m_s = speed_m_s
+        self._respeed = True
+        self._say(f"speed {speed_m_s:g} m/s" if speed_m_s is not None else "default speed")
+        return ACCEPTED
+
+    def _guide(self, job: _Guided, what: str, *, intended: bool) -> int:
+        """Start RTL, surface or goto from where the vehicle is, if it can be planned."""
+        if not self.armed or self._here is None:
+            self._say(f"{what} refused: " + ("arm first" if not self.armed
+                                             else "no state yet"), WARNING)  # fmt: skip
+            return TEMPORARILY_REJECTED
+        try:
+            self._guided_plan(job, self._here[1])
+        except MissionError as exc:
+            self._say(f"{what} refused: {exc}", WARNING)
+            return DENIED
+        self._guided, self._paused = job, None
+        if intended:
+            self.intended = job.mode
+        self._say(what)
+        self._enter(job.mode, again=True)
         return ACCEPTED
 
     def start_mission(self, first: int, last: int) -> int:
@@ -355,8 +547,8 @@ class Autopilot:
         self.current, self.complete = first, False
         self._last_item = last if 0 < last < self.n_items - 1 and last >= first else None
         self._say(f"mission started at item {first}")
-        self.mode = Mode.MISSION
-        self._enter(Mode.MISSION)
+        self.intended = Mode.MISSION
+        self._enter(Mode.MISSION, again=True)
         return ACCEPTED
 
     def set_current(self, seq: int) -> int:
@@ -366,7 +558,7 @@ class Autopilot:
         self.current, self.complete = seq, False
         if self.mode == Mode.MISSION and self.following:
             self._say(f"mission restarted at item {seq}")
-            self._enter(Mode.MISSION)
+            self._enter(Mode.MISSION, again=True)
         return ACCEPTED
 
     def new_session(self) -> None:
@@ -374,10 +566,12 @@ class Autopilot:
 
         A mission holds where the vehicle is and keeps its progress (the current item): its
         reference would otherwise jump back to wherever its clock stood at the new time, and
-        the operator resumes it with a mission start. A hold orbit starts afresh from where
-        the vehicle is; a ``--scenario`` reference, a function of simulated time from the
-        first state, starts again with the new run.
+        the operator resumes it with a mission start. A return, climb or goto holds too (it
+        was planned from where the vehicle was). A hold orbit starts afresh from where the
+        vehicle is; a ``--scenario`` reference, a function of simulated time from the first
+        state, starts again with the new run.
         """
+        self._here = None
         if not self.following:
             return
         if self.mode == Mode.MISSION and self.scenario is None:
@@ -385,22 +579,37 @@ class Autopilot:
                       "start the mission to resume", WARNING)  # fmt: skip
             self._enter(Mode.HOLD)
             return
+        if self.mode in GUIDED:
+            self._say(f"simulator restarted: {self.mode.name.lower()} ended, holding", WARNING)
+            self._enter(Mode.HOLD)
+            return
         what = "hold orbit" if self.mode == Mode.HOLD else "scenario reference"
         self._say(f"simulator restarted: {what} started again", WARNING)
         self._enter(self.mode)
 
-    def _enter(self, mode: Mode) -> None:
+    def _enter(self, mode: Mode, *, again: bool = False) -> None:
+        """Enter ``mode`` (``again``: start its reference afresh even if it is the present one).
+        A speed change lasts until the mode changes."""
+        if mode != self.mode or again:
+            self.speed_m_s, self._respeed = None, False
+        if mode not in GUIDED:
+            self._guided = None
         self.mode = mode
-        self._active = None
+        self._active, self._after, self._stopped = None, None, False
         self._pending = self.armed and mode != Mode.MANUAL
 
     # -- once per state ---------------------------------------------------------------------
     def step(self, t: float, eta: FloatArray) -> ReferenceSample | None:
+        self._here = (t, eta)
         if not self.following:
             return None
         if self._pending:
             self._pending = False
+            self._respeed = False
             self._start(t, eta)
+        elif self._respeed:
+            self._respeed = False
+            self._new_speed(t, eta)
         active = self._active
         if active is None:
             return None
@@ -409,45 +618,152 @@ class Autopilot:
             self._progress(active.tau(t), eta)
             if self.complete:
                 self._say("mission complete: holding", NOTICE)
+                self.intended = Mode.HOLD
                 self._enter(Mode.HOLD)
                 self._pending = False
                 return self._start(t, eta).sample(t)
+        elif (self.mode in GUIDED and isinstance(active.ref, MissionPlan)
+              and self._arrived(active.ref, active.tau(t), eta)):  # fmt: skip
+            return self._guided_done(t)
         return active.sample(t)
+
+    def _arrived(self, plan: MissionPlan, tau: float, eta: FloatArray) -> bool:
+        """A guided plan is done once its reference has finished and the vehicle has reached
+        its last point (within its acceptance radius, or past it)."""
+        k = len(plan.points) - 1
+        here = np.asarray(eta[:3], dtype=np.float64)
+        near = float(np.linalg.norm(here - plan.points[k])) <= plan.acceptance_m[k]
+        return tau >= plan.duration_s and (near or plan.passed(k, here))
+
+    def _guided_done(self, t: float) -> ReferenceSample | None:
+        if self.mode == Mode.GOTO and self._after is not None:
+            self._say("goto: arrived, orbiting the point")
+            self._active = _Clocked(self._after, t, 0.0)
+            return self._active.sample(t)
+        self._say(f"{self.mode.name.lower()}: at the surface, safe output", NOTICE)
+        self._active, self._stopped = None, True
+        return None
 
     def _start(self, t: float, eta: FloatArray) -> _Clocked:
         self.fresh = True
         if self.mode == Mode.MISSION and self._mission_ready() is not None:
             self._say(f"nothing to follow ({self._mission_ready()}): holding", WARNING)
             self.mode = Mode.HOLD
-        if self.mode == Mode.HOLD:
+        if self.mode in GUIDED and self._guided is not None:
+            try:
+                plan, self._after = self._guided_plan(self._guided, eta)
+                self._active = _Clocked(plan, t, 0.0, MISSION_LEASH)
+                return self._active
+            except MissionError as exc:
+                self._say(f"{self.mode.name.lower()} cannot be planned from here ({exc}): "
+                          "holding", WARNING)  # fmt: skip
+                self.mode, self._guided = Mode.HOLD, None
+        if self.mode in (Mode.HOLD, *GUIDED):
+            self.mode = Mode.HOLD
             orbit = Orbit((float(eta[0]), float(eta[1]), float(eta[2])), float(eta[5]),
-                          self.hold_radius_m, self.hold_speed_m_s)  # fmt: skip
+                          self.hold_radius_m, self._speed(self.hold_speed_m_s))  # fmt: skip
             self._active = _Clocked(orbit, t, 0.0)
         elif self.scenario is not None:
             self._active = _Clocked(self.scenario, t, 0.0)
             self._say(f"mission clock started at t = {t:.3f} s (scenario)")
         else:
-            plan = self._plan
-            if plan is None:  # unreachable: _mission_ready() said there is one
-                raise MissionError("no mission plan")
-            tau0 = plan.time_of_item(self.current)
-            here = (float(eta[0]), float(eta[1]), float(eta[2]))
-            if float(np.linalg.norm(np.asarray(here) - plan.sample(tau0).eta_d[:3])) > TRANSIT_M:
-                try:
-                    plan = plan_mission(self._items, self.home, limits=self.limits,
-                                        first=self.current, start=here)  # fmt: skip
-                    tau0 = 0.0
-                    self._say(f"transit to item {self.current}: {plan.lead_s:.0f} s")
-                    for text in plan.warnings:
-                        if text.startswith("the transit"):
-                            self._say(text, WARNING)
-                except MissionError as exc:
-                    self._say(f"no transit ({exc}): starting on the path", WARNING)
-            self._run = plan
-            self._next_point = sum(1 for s in plan.seqs if s < self.current)
-            self._active = _Clocked(plan, t, tau0, MISSION_LEASH)
-            self._say(f"mission clock started at t = {t:.3f} s, item {self.current}")
+            self._active = self._start_mission(t, eta, transit=False)
         return self._active
+
+    def _speed(self, default: float) -> float:
+        return self.speed_m_s if self.speed_m_s is not None else default
+
+    def _start_mission(self, t: float, eta: FloatArray, *, transit: bool) -> _Clocked:
+        """The mission's reference from the current item; from here by a transit leg when
+        ``transit`` or when the item's point is farther than TRANSIT_M."""
+        plan = self._plan
+        if plan is None:  # unreachable: _mission_ready() said there is one
+            raise MissionError("no mission plan")
+        tau0 = plan.time_of_item(self.current)
+        here = (float(eta[0]), float(eta[1]), float(eta[2]))
+        far = float(np.linalg.norm(np.asarray(here) - plan.sample(tau0).eta_d[:3])) > TRANSIT_M
+        if transit or far or self.speed_m_s is not None:
+            try:
+                plan = plan_mission(self._mission_items(), self.home, limits=self.limits,
+                                    first=self.current, start=here)  # fmt: skip
+                tau0 = 0.0
+                if far:
+                    self._say(f"transit to item {self.current}: {plan.lead_s:.0f} s")
+                for text in plan.warnings:
+                    if text.startswith("the transit"):
+                        self._say(text, WARNING)
+            except MissionError as exc:
+                self._say(f"no transit ({exc}): starting on the path", WARNING)
+        self._run = plan
+        self._next_point = sum(1 for s in plan.seqs if s < self.current)
+        self._say(f"mission clock started at t = {t:.3f} s, item {self.current}")
+        return _Clocked(plan, t, tau0, MISSION_LEASH)
+
+    def _mission_items(self) -> list[MissionItem]:
+        """The mission's items, with a commanded speed in force from the current item on
+        (the mission's next speed item overrides it)."""
+        items = list(self._items)
+        if self.speed_m_s is not None:
+            at = next((k for k, it in enumerate(items) if it.seq >= self.current), len(items))
+            items.insert(at, _speed_item(self.current, self.speed_m_s))
+        return items
+
+    def _new_speed(self, t: float, eta: FloatArray) -> None:
+        """A speed change, applied to the reference being followed from where it is now."""
+        active = self._active
+        if active is None:
+            return
+        if isinstance(active.ref, Orbit):
+            orbit = active.ref
+            s = active.sample(t)  # the orbit goes on round the same centre, from here
+            start = (float(s.eta_d[0]), float(s.eta_d[1]), float(s.eta_d[2]))
+            self._active = _Clocked(Orbit(start, float(s.eta_d[5]), orbit.radius_m,
+                                          self._speed(self.hold_speed_m_s)), t, 0.0)  # fmt: skip
+        elif self.mode == Mode.MISSION:
+            self.fresh = True
+            self._active = self._start_mission(t, eta, transit=True)
+        else:
+            self._start(t, eta)
+
+    def _guided_plan(self, job: _Guided, eta: FloatArray) -> tuple[MissionPlan, Orbit | None]:
+        """The plan of RTL, surface or goto from ``eta`` (and a goto's orbit after it);
+        MissionError (MissionRefused: what the vehicle cannot fly) if there is none."""
+        lim = self.limits
+        surface = max(lim.min_depth_m, 0.0)
+        depth = min(max(float(eta[2]), lim.min_depth_m), lim.max_depth_m)
+        here = (float(eta[0]), float(eta[1]), depth)
+        speed = self._speed(job.speed_m_s if job.speed_m_s is not None else DEFAULT_SPEED)
+        climb = SURFACE_CLIMB * min(lim.max_climb_rad, math.radians(30.0))
+        points = [here]
+        after: Orbit | None = None
+        if job.mode == Mode.GOTO:
+            north, east, z = job.target
+            z = depth if z is None else z
+            radius = job.radius_m if job.radius_m is not None else self.hold_radius_m
+            if math.hypot(north - here[0], east - here[1]) > GOTO_NEAR * radius:
+                (tn, te), psi = _orbit_entry(np.asarray(here), (north, east), radius)
+                points.append((tn, te, z))
+            else:
+                points.append((north, east, z))
+                psi = math.atan2(east - here[1], north - here[0])
+            orbit_speed = self._speed(self.hold_speed_m_s)
+            after = Orbit(points[-1], psi, radius, orbit_speed)
+        else:
+            psi = float(eta[5])
+            if job.mode == Mode.RTL and math.hypot(here[0], here[1]) > 1.0:
+                points.append((0.0, 0.0, depth))
+                psi = math.atan2(-here[1], -here[0])
+            rise = depth - surface
+            if rise > SURFACE_DONE_M:
+                run = rise / math.tan(climb)
+                end = points[-1]
+                points.append((end[0] + run * math.cos(psi), end[1] + run * math.sin(psi),
+                               surface))  # fmt: skip
+        if len(points) < 2:
+            points.append((here[0] + 0.5 * math.cos(psi), here[1] + 0.5 * math.sin(psi), depth))
+        items = [_speed_item(0, speed), *(_waypoint(p) for p in points)]
+        items = [replace(it, seq=k) for k, it in enumerate(items)]
+        return plan_mission(items, self.home, limits=lim), after
 
     def _progress(self, tau: float, eta: FloatArray) -> None:
         plan = self._run

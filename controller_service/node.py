@@ -76,15 +76,7 @@ from auv_core.link.codec import (
     statustext_chunks,
     us_of_ms,
 )
-from auv_core.link.commands import (
-    ACCEPTED,
-    DENIED,
-    DO_SET_MISSION_CURRENT,
-    GET_HOME_POSITION,
-    REQUEST_MESSAGE,
-    command_ack,
-    parse_command,
-)
+from auv_core.link.commands import ACCEPTED, DENIED, command_ack, parse_command
 from auv_core.link.endpoint import Address, Endpoint, Watchdog, auth_of
 from auv_core.link.mission_server import (
     CurrentSet,
@@ -99,18 +91,12 @@ from auv_core.mission.path import MissionPath
 from auv_core.mission.planner import DEFAULT_HOME, Home, MissionLimits
 from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
-from controller_service.commands import command_result
+from controller_service.commands import command_replies, command_result
 from controller_service.controller import N_OUT, OUTPUT
 from controller_service.flight_log import open_flight_log, send_block
 from controller_service.mission_store import MissionStore, progress_of, upload_refusal
 from controller_service.param_apply import LiveGains, limits_of
-from controller_service.streams import (
-    HOME_POSITION_ID,
-    MISSION_CURRENT_ID,
-    Streams,
-    build_message,
-    heartbeat_of,
-)
+from controller_service.streams import MISSION_CURRENT_ID, Streams, build_message, heartbeat_of
 from controller_service.telemetry import BlockClock, actuator_limits, make_tap
 
 SYSID, COMPID = 1, 1
@@ -360,13 +346,9 @@ class ControllerNode:
             result = command_result(req, autopilot=self.autopilot, streams=self.streams,
                                     message=self._message, say=self.say)  # fmt: skip
             self.ground.send(command_ack(req, result), to=addr)
-            if result == ACCEPTED and req.command in (REQUEST_MESSAGE, GET_HOME_POSITION):
-                msg_id = HOME_POSITION_ID if req.command == GET_HOME_POSITION else req.params[0]
-                out = self._message(int(msg_id))
-                if out is not None:
+            if result == ACCEPTED:
+                for out in command_replies(req, self._message):
                     self.ground.send(out, to=addr)
-            if result == ACCEPTED and req.command == DO_SET_MISSION_CURRENT:
-                self.ground.send(self._message(MISSION_CURRENT_ID), to=addr)  # as the spec asks
             self._events()
             return
         if msg.get_type().startswith("PARAM_"):

@@ -4,12 +4,17 @@ Every message is built when it is sent, from the autopilot (mode, mission), the 
 vehicle link's watchdog and the latest state with its reference; one that needs a state not yet
 received is not built (None). The streams run on wall-clock rates (DEFAULT_RATES), each settable
 with SET_MESSAGE_INTERVAL; REQUEST_MESSAGE sends any of ONE_SHOT once
-(controller_service/commands.py).
+(controller_service/commands.py). The mode (controller_service/modes.py) goes in HEARTBEAT
+(PX4's custom_mode layout) and in CURRENT_MODE, streamed and sent at once when it changes;
+AVAILABLE_MODES lists the modes an operator may select, on request.
 """
 
 from __future__ import annotations
 
+import importlib.metadata
 import math
+import socket
+import zlib
 from collections.abc import Callable
 from typing import Any
 
@@ -19,6 +24,8 @@ from auv_core.kinematics import FloatArray
 from auv_core.link.codec import (
     StateSample,
     autopilot_version,
+    available_modes,
+    current_mode,
     encode_state,
     global_position_int,
     heartbeat,
@@ -29,12 +36,14 @@ from auv_core.link.codec import (
 )
 from auv_core.link.endpoint import Watchdog
 from auv_core.mission.planner import Home
+from controller_service import modes
 from controller_service.autopilot import Autopilot
 
 MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 HEARTBEAT_ID, SYS_STATUS_ID, ATTITUDE_ID, LOCAL_POSITION_NED_ID = 0, 1, 30, 32
 GLOBAL_POSITION_INT_ID, MISSION_CURRENT_ID, NAV_CONTROLLER_OUTPUT_ID = 33, 42, 62
 AUTOPILOT_VERSION_ID, HOME_POSITION_ID = 148, 242
+AVAILABLE_MODES_ID, CURRENT_MODE_ID = 435, 436
 #: Telemetry streams and their default rates (Hz of wall time).
 DEFAULT_RATES = {
     ATTITUDE_ID: 10.0,
@@ -44,16 +53,62 @@ DEFAULT_RATES = {
     MISSION_CURRENT_ID: 1.0,
     NAV_CONTROLLER_OUTPUT_ID: 2.0,
     HOME_POSITION_ID: 0.2,
+    CURRENT_MODE_ID: 0.5,  # the spec's nominal rate; and at once on a change (Streams.due)
 }
+#: Sent as soon as their content changes, besides their rate.
+ON_CHANGE = (CURRENT_MODE_ID,)
 #: What REQUEST_MESSAGE may ask for.
-ONE_SHOT = frozenset({HEARTBEAT_ID, AUTOPILOT_VERSION_ID, *DEFAULT_RATES})
+ONE_SHOT = frozenset({HEARTBEAT_ID, AUTOPILOT_VERSION_ID, AVAILABLE_MODES_ID, *DEFAULT_RATES})
+
+
+def _package_version() -> tuple[int, int, int]:
+    """The installed package's version (major, minor, patch), 0.0.0 when not installed."""
+    try:
+        text = importlib.metadata.version("auv-stack")
+    except importlib.metadata.PackageNotFoundError:
+        return (0, 0, 0)
+    parts = [int("".join(c for c in p if c.isdigit()) or 0) for p in text.split(".")[:3]]
+    major, minor, patch = [*parts, 0, 0, 0][:3]
+    return major, minor, patch
+
+
+VERSION = _package_version()
+#: AUTOPILOT_VERSION.uid: nonzero, the same for every run on this host (a simulated vehicle
+#: has no serial number; two vehicles on one host share it, their system ids differ).
+UID = (1 << 32) | zlib.crc32(socket.gethostname().encode())
 
 
 def heartbeat_of(autopilot: Autopilot) -> Any:
-    """HEARTBEAT with the real mode and state."""
+    """HEARTBEAT with the real mode (PX4's custom_mode layout) and state."""
     ap = autopilot
     state = MAV_STATE_ACTIVE if ap.armed else MAV_STATE_STANDBY
-    return heartbeat(armed=ap.armed, state=state, custom_mode=int(ap.mode))
+    spec = modes.spec(ap.mode)
+    return heartbeat(armed=ap.armed, state=state, custom_mode=spec.custom_mode,
+                     mode_flags=spec.flags)  # fmt: skip
+
+
+def current_mode_of(autopilot: Autopilot) -> Any:
+    """CURRENT_MODE: the standard mode, the custom mode and the one last commanded."""
+    spec = modes.spec(autopilot.mode)
+    return current_mode(spec.standard, spec.custom_mode,
+                        modes.spec(autopilot.intended).custom_mode)  # fmt: skip
+
+
+def available_modes_of(index: int) -> list[Any]:
+    """AVAILABLE_MODES for mode ``index`` (from 1), or for every mode (``index`` 0)."""
+    table = modes.SELECTABLE
+    picked = range(1, len(table) + 1) if index == 0 else [index]
+    return [available_modes(len(table), k, table[k - 1].standard, table[k - 1].custom_mode,
+                            table[k - 1].label) for k in picked]  # fmt: skip
+
+
+def requested(msg_id: int, index: int, build: Callable[[int], Any]) -> list[Any]:
+    """What REQUEST_MESSAGE of ``msg_id`` (param2 ``index``) sends: AVAILABLE_MODES one per
+    mode, anything else the one message ``build`` makes (none if it cannot yet)."""
+    if msg_id == AVAILABLE_MODES_ID:
+        return available_modes_of(index)
+    out = build(msg_id)
+    return [] if out is None else [out]
 
 
 def build_message(
@@ -73,7 +128,9 @@ def build_message(
     if msg_id == HEARTBEAT_ID:
         return heartbeat_of(ap)
     if msg_id == AUTOPILOT_VERSION_ID:
-        return autopilot_version()
+        return autopilot_version(VERSION, UID)
+    if msg_id == CURRENT_MODE_ID:
+        return current_mode_of(ap)
     if msg_id == HOME_POSITION_ID:
         return home_position(home.lat_deg, home.lon_deg, home.alt_m)
     if msg_id == MISSION_CURRENT_ID:
@@ -105,6 +162,7 @@ class Streams:
     def __init__(self) -> None:
         self.rates = dict(DEFAULT_RATES)
         self._last_sent: dict[int, float] = {}
+        self._shown: dict[int, tuple[Any, ...]] = {}  # what went last of each ON_CHANGE one
 
     def set_interval(self, msg_id: int, interval_us: float) -> None:
         """SET_MESSAGE_INTERVAL for one of DEFAULT_RATES: 0 its default, negative off."""
@@ -120,10 +178,22 @@ class Streams:
         (None) stays due."""
         out = []
         for msg_id, hz in self.rates.items():
-            if hz <= 0.0 or now - self._last_sent.get(msg_id, -math.inf) < 1.0 / hz:
-                continue
-            msg = build(msg_id)
+            msg = None
+            if msg_id in ON_CHANGE and hz > 0.0:
+                msg = build(msg_id)
+                if msg is not None and _content(msg) == self._shown.get(msg_id):
+                    msg = None  # unchanged: it goes at its rate
+            if msg is None:
+                if hz <= 0.0 or now - self._last_sent.get(msg_id, -math.inf) < 1.0 / hz:
+                    continue
+                msg = build(msg_id)
             if msg is not None:
                 self._last_sent[msg_id] = now
+                if msg_id in ON_CHANGE:
+                    self._shown[msg_id] = _content(msg)
                 out.append(msg)
         return out
+
+
+def _content(msg: Any) -> tuple[Any, ...]:
+    return tuple(getattr(msg, name) for name in msg.fieldnames)

@@ -16,10 +16,9 @@ from auv_core.link.commands import RESULT_NAMES, command_long
 from auv_core.link.endpoint import Endpoint, open_connection
 from auv_core.link.signing import LinkSigning
 from auv_core.mission.items import DEG_E7
+from controller_service.modes import shown_name
 
 GROUND_SYSID, GROUND_COMPID = 255, 190  # a ground control station's ids
-MODES = {"manual": 0, "stop": 0, "hold": 1, "mission": 2}
-MODE_NAMES = {0: "MANUAL", 1: "HOLD", 2: "MISSION"}
 MISSION_STATES = {0: "", 1: "no mission", 2: "not started", 3: "active", 4: "paused",
                   5: "complete"}  # fmt: skip
 _GCS, _INVALID = 6, 8  # MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID (not a flight controller)
@@ -108,7 +107,7 @@ def status_fields(latest: dict[str, Any]) -> dict[str, str]:
     hb = latest.get("HEARTBEAT")
     if hb is not None:
         armed = bool(hb.base_mode & 128)
-        out["mode"] = MODE_NAMES.get(int(hb.custom_mode), str(hb.custom_mode))
+        out["mode"] = shown_name(int(hb.custom_mode))
         out["armed"] = "armed" if armed else "disarmed"
     pos = latest.get("LOCAL_POSITION_NED")
     if pos is not None:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import development
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 from auv_core.kinematics import FloatArray, rotation_nb
@@ -98,22 +99,36 @@ def decode_command(msg: mavlink.MAVLink_message) -> CommandSample:
     )
 
 
-#: base_mode flags shown beside each custom mode (0 manual/stop, 1 hold, 2 mission).
-MODE_FLAGS = {
-    0: mavlink.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED,
-    1: mavlink.MAV_MODE_FLAG_GUIDED_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED,
-    2: mavlink.MAV_MODE_FLAG_AUTO_ENABLED | mavlink.MAV_MODE_FLAG_STABILIZE_ENABLED,
-}
+def heartbeat(
+    *, armed: bool, state: int, custom_mode: int = 0, mode_flags: int = 0
+) -> mavlink.MAVLink_message:
+    """HEARTBEAT of this project's vehicle: SUBMARINE, GENERIC autopilot, MAV_STATE ``state``.
 
-
-def heartbeat(*, armed: bool, state: int, custom_mode: int = 0) -> mavlink.MAVLink_message:
-    """HEARTBEAT of this project's vehicle: SUBMARINE, GENERIC autopilot, MAV_STATE ``state``."""
-    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | MODE_FLAGS.get(custom_mode, 0)
+    ``base_mode``: MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, the mode's ``mode_flags``
+    (controller_service/modes.py) and SAFETY_ARMED when armed.
+    """
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mode_flags
     if armed:
         base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     return mavlink.MAVLink_heartbeat_message(
         mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC, base, custom_mode, state, 3
     )
+
+
+def current_mode(standard: int, custom_mode: int, intended: int) -> mavlink.MAVLink_message:
+    """CURRENT_MODE (development dialect): the standard mode, the custom mode, and the custom
+    mode last commanded (they differ when the vehicle left it by itself, e.g. a failsafe)."""
+    return development.MAVLink_current_mode_message(standard, custom_mode, intended)
+
+
+def available_modes(
+    count: int, index: int, standard: int, custom_mode: int, name: str, properties: int = 0
+) -> mavlink.MAVLink_message:
+    """AVAILABLE_MODES (development dialect): mode ``index`` (from 1) of ``count``; ``name``
+    is sent for a non-standard mode only, as the spec asks."""
+    label = b"" if standard else name.encode("ascii")[:34]
+    return development.MAVLink_available_modes_message(count, index, standard, custom_mode,
+                                                       properties, label)  # fmt: skip
 
 
 def statustext(text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> mavlink.MAVLink_message:
@@ -288,16 +303,29 @@ def sys_status(*, healthy: bool) -> mavlink.MAVLink_message:
     )
 
 
-def autopilot_version() -> mavlink.MAVLink_message:
-    """AUTOPILOT_VERSION: what this vehicle's protocol can do (for MAVSDK and QGroundControl)."""
-    caps = (
-        mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
-        | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-        | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
-        | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-    )
+#: What AUTOPILOT_VERSION claims, and only what the vehicle does: missions as MISSION_ITEM_INT
+#: (and the deprecated MISSION_ITEM), COMMAND_INT, MAVLink 2, PARAM_SET/PARAM_VALUE with INT32
+#: values encoded bytewise (the int's four bytes in the float field, as PX4 does). Not claimed:
+#: fences and rally points, offboard setpoints (SET_ATTITUDE_TARGET, SET_POSITION_TARGET_*),
+#: FTP, terrain, C-cast parameters.
+CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+)
+_RELEASE = 255  # FIRMWARE_VERSION_TYPE_OFFICIAL: the low byte of flight_sw_version
+
+
+def autopilot_version(version: tuple[int, int, int], uid: int) -> mavlink.MAVLink_message:
+    """AUTOPILOT_VERSION: :data:`CAPABILITIES`, the software ``version`` (major, minor, patch)
+    packed as PX4 and MAVSDK read it (one byte each, then the release type), and ``uid``."""
+    major, minor, patch = (min(max(int(v), 0), 255) for v in version)
+    sw = (major << 24) | (minor << 16) | (patch << 8) | _RELEASE
     return mavlink.MAVLink_autopilot_version_message(
-        caps, 0x00010000, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 0
+        CAPABILITIES, sw, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, uid
     )
 
 

@@ -18,7 +18,9 @@ import socket
 import time
 from dataclasses import dataclass, field
 
-from pymavlink.dialects.v20 import common as mavlink
+# The development dialect: common.xml and the messages still in development that the vehicle
+# sends (AVAILABLE_MODES, CURRENT_MODE), so that every endpoint parses them.
+from pymavlink.dialects.v20 import development as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 from auv_core.link.signing import Auth, LinkSigning

@@ -7,14 +7,16 @@ import argparse
 import sys
 from typing import Any
 
+from controller_service import modes
 from ground_tools.commands import add_link_options, signing_of
 
 VEHICLE_COMMANDS = (
     ("arm", "arm the vehicle (COMPONENT_ARM_DISARM)"),
     ("disarm", "disarm it"),
     ("start", "start the mission (MISSION_START) from --item; arm first"),
-    ("mode", "set the mode (DO_SET_MODE): manual (= stop), hold or mission"),
-)
+    ("mode", "set the mode (DO_SET_MODE, PX4's main and sub mode): "
+     + ", ".join(modes.NAMES)),
+)  # fmt: skip
 
 
 def register(sub: Any) -> None:
@@ -25,7 +27,8 @@ def register(sub: Any) -> None:
         if name == "start":
             a.add_argument("--item", type=int, default=0, help="first mission item (default 0)")
         if name == "mode":
-            a.add_argument("name", choices=("manual", "stop", "hold", "mission"))
+            a.add_argument("name", choices=tuple(modes.NAMES),
+                           help="the mode:\n" + modes.help_text())  # fmt: skip
         add_link_options(a)
         a.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the ACK")
         a.set_defaults(func=_cmd_vehicle_command)
@@ -33,7 +36,7 @@ def register(sub: Any) -> None:
 
 def _cmd_vehicle_command(args: argparse.Namespace) -> int:
     from auv_core.link.commands import ARM_DISARM, CUSTOM_MODE_ENABLED, DO_SET_MODE, MISSION_START
-    from ground_tools.session import MODES, LinkError, Session, result_name
+    from ground_tools.session import LinkError, Session, result_name
 
     params: tuple[float, ...]
     if args.command == "arm":
@@ -43,7 +46,8 @@ def _cmd_vehicle_command(args: argparse.Namespace) -> int:
     elif args.command == "start":
         cmd, params = MISSION_START, (float(args.item), 0.0)
     else:
-        cmd, params = DO_SET_MODE, (float(CUSTOM_MODE_ENABLED), float(MODES[args.name]))
+        spec = modes.spec(modes.NAMES[args.name])
+        cmd, params = DO_SET_MODE, (float(CUSTOM_MODE_ENABLED), float(spec.main), float(spec.sub))
     with Session(args.connect, signing_of(args)) as link:
         try:
             result = link.command(cmd, *params, timeout=args.timeout)
