@@ -743,9 +743,12 @@ class Autopilot:
             if math.hypot(north - here[0], east - here[1]) > GOTO_NEAR * radius:
                 (tn, te), psi = _orbit_entry(np.asarray(here), (north, east), radius)
                 points.append((tn, te, z))
-            else:
+            elif math.hypot(north - here[0], east - here[1]) >= 1.0:
                 points.append((north, east, z))
                 psi = math.atan2(east - here[1], north - here[0])
+            else:  # the point is here: a short leg on along the heading to its depth
+                psi, run = float(eta[5]), max(1.0, abs(z - depth) / math.tan(climb))
+                points.append((here[0] + run * math.cos(psi), here[1] + run * math.sin(psi), z))
             orbit_speed = self._speed(self.hold_speed_m_s)
             after = Orbit(points[-1], psi, radius, orbit_speed)
         else:

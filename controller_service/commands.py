@@ -147,8 +147,8 @@ def _set_mode(req: CommandRequest, c: _Ctx) -> int:
     main, sub = req.params[1], req.params[2]
     mode = modes.mode_of_px4(main, sub)
     if mode is None:
-        raise Invalid(f"mode {main:g}.{sub:g} is not one of this vehicle's (main.sub: "
-                      f"{modes.px4_choices()})")  # fmt: skip
+        raise Invalid(f"main mode {main:g}, sub mode {sub:g} is not one of this vehicle's "
+                      f"(main.sub: {modes.px4_choices()})")  # fmt: skip
     return c.ap.set_mode(mode)
 
 

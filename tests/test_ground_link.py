@@ -42,10 +42,12 @@ from ground_tools.run import free_udp_port
 from ground_tools.session import Session
 
 HOME = Home(10.5, -20.25, 3.0)
-ACCEPTED, DENIED, UNSUPPORTED = 0, 2, 3
 ARMED_FLAG, MANUAL_FLAG, AUTO_FLAG = 128, 64, 4
 MAV_STATE_ACTIVE = 4
-MANUAL, HOLD, MISSION = 0, 1, 2
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
+#: HEARTBEAT.custom_mode in PX4's layout (main mode bits 16-23, sub mode 24-31): MANUAL,
+#: AUTO.LOITER (hold), AUTO.MISSION; DO_SET_MODE takes the main and sub modes as param2, 3.
+MANUAL, HOLD, MISSION = 1 << 16, (4 << 16) | (3 << 24), (4 << 16) | (4 << 24)
 #: Wall-clock allowances (scaled): for an answer to a request, which comes at once unless the
 #: machine stalls, and for a mission flown in lockstep, whose real bound is in simulated time.
 REPLY_S, FLIGHT_S = 10.0, 300.0
@@ -275,7 +277,7 @@ def _clear(stack: Stack) -> None:
 def _quiet(link: Link) -> None:
     """Disarmed in the manual mode: nothing followed, the simulator at wall-clock pace."""
     assert link.command(400, 0.0) == ACCEPTED
-    assert link.command(176, 1.0, float(MANUAL)) == ACCEPTED
+    assert link.command(176, 1.0, 1.0) == ACCEPTED  # PX4's MANUAL
 
 
 def _sim_rate(link: Link, mark: int) -> float:
@@ -382,7 +384,7 @@ def test_set_current_while_running_and_out_of_range(stack: Stack) -> None:
             link.wait_text("mission restarted at item 3", REPLY_S, since=mark)
 
             mark = link.mark()
-            assert link.command(224, 9) == DENIED  # items 0..4 only
+            assert link.command(224, 9) == FAILED  # items 0..4 only (the spec says FAILED)
             assert "no mission item 9" in link.wait_text("no mission item", REPLY_S, since=mark)
             hb = link.wait(_is("HEARTBEAT"), REPLY_S, "HEARTBEAT")
             assert hb.custom_mode == MISSION and hb.base_mode & ARMED_FLAG  # still running
@@ -438,14 +440,15 @@ def test_every_command_is_answered_to_its_own_sender(stack: Stack) -> None:
         b.send(
             command_long(179, 1, 0, 0, 0, 10.0, 20.0, 0.0),  # DO_SET_HOME
             command_long(21),
-            command_long(176, 1.0, 7.0),  # custom mode 7: none such
+            command_long(176, 1.0, 7.0),  # main mode 7: none such
             command_long(400, 0.5),  # ARM_DISARM with a param1 that is neither 0 nor 1
             mavlink.MAVLink_command_int_message(1, 1, 0, 192, 0, 0, 0, 0, 0, 0, 0, 0, 0.0),
         )
         want = {
             a: ({300: DENIED, 21: UNSUPPORTED, 176: DENIED}, mark_a),
+            # DO_REPOSITION without its change-mode flag, disarmed in manual: not now.
             b: ({179: UNSUPPORTED, 21: UNSUPPORTED, 176: DENIED, 400: DENIED,
-                 192: UNSUPPORTED}, mark_b),
+                 192: TEMPORARILY_REJECTED}, mark_b),
         }  # fmt: skip
         deadline = time.monotonic() + scale(REPLY_S)
         while time.monotonic() < deadline:
@@ -462,8 +465,13 @@ def test_every_command_is_answered_to_its_own_sender(stack: Stack) -> None:
             assert all((m.target_system, m.target_component) == lk.ids for m in acks)
         texts = a.texts_since(mark_a)
         assert any("mission start refused: arm first" in t for t in texts), texts
-        assert "DO_SET_MODE needs a custom mode: 0 manual, 1 hold, 2 mission" in texts
-        assert any("mode 7 unknown" in t for t in texts), texts
+        assert any(
+            "DO_SET_MODE refused: param1 = 0 needs MAV_MODE_FLAG_CUSTOM_MODE_ENABLED" in t
+            for t in texts
+        ), texts
+        assert any("main mode 7, sub mode 0 is not one of this vehicle's" in t for t in texts), (
+            texts
+        )
         hb = a.wait(_is("HEARTBEAT"), REPLY_S, "HEARTBEAT")
         assert not hb.base_mode & ARMED_FLAG and hb.custom_mode == MANUAL  # nothing changed
 
@@ -762,7 +770,7 @@ def test_a_long_refusal_travels_in_chunks_and_is_joined_back(stack: Stack) -> No
         with Session(stack.address) as session:
             assert session.command(176, 0.0, 1.0, timeout=scale(REPLY_S)) == DENIED
             session.poll(scale(0.3))
-            assert "DO_SET_MODE needs a custom mode: 0 manual, 1 hold, 2 mission" in session.texts
+            assert any("needs MAV_MODE_FLAG_CUSTOM_MODE_ENABLED" in t for t in session.texts)
 
 
 def _wire(msgs: list[Any], src: int = 1) -> list[Any]:

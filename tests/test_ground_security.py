@@ -149,7 +149,7 @@ def test_writes_addressed_to_another_system_are_ignored(
             assert "MISSION_ACK" not in answered and "MISSION_REQUEST_INT" not in answered
             assert [m for m in answered if m == "COMMAND_ACK"] == ["COMMAND_ACK"]  # the barrier
         assert not _armed(ctl.address)
-        assert int(_heartbeat(ctl.address).custom_mode) == 0  # still manual
+        assert int(_heartbeat(ctl.address).custom_mode) == 1 << 16  # still manual (PX4's 1)
         assert repr(download(operator, timeout_s=scale(30.0))) == repr(mission)  # NaN: repr
         assert store.read_bytes() == stored
         assert param_client.get(operator, PARAM, scale(10.0)) == before

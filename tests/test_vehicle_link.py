@@ -438,7 +438,7 @@ def test_a_simulator_restart_in_a_mission_holds_instead_of_jumping_back(
                                   port=ctl.vehicle_port, log="sim_b.log")  # fmt: skip
         assert sim.wait() == 0
         assert _latest(session, "MISSION_CURRENT").seq == 2  # progress kept: heading for item 2
-        assert _latest(session, "HEARTBEAT").custom_mode == 1  # HOLD
+        assert _latest(session, "HEARTBEAT").custom_mode == (4 << 16) | (3 << 24)  # AUTO.LOITER
     assert ctl.stop() == 0
     second = _split_sessions(read_flight_log(flight_log))[-1]
     assert len(second["t"]) == 300
@@ -474,6 +474,6 @@ def test_a_restarted_controller_resumes_its_mission_progress_disarmed(
             session.poll(0.1)
         # Armed and in mission mode, it flies on from item 2, not from the start.
         assert session.command(ARM_DISARM, 1.0, timeout=scale(10.0)) == ACCEPTED
-        assert session.command(DO_SET_MODE, 1.0, 2.0, timeout=scale(10.0)) == ACCEPTED
+        assert session.command(DO_SET_MODE, 1.0, 4.0, 4.0, timeout=scale(10.0)) == ACCEPTED
         again.wait_log("mission clock started", timeout=60.0)
     assert "item 2" in again.text().split("mission clock started", 1)[1].splitlines()[0]
