@@ -65,6 +65,25 @@ def _speed(seq: int, v: float) -> MissionItem:
 LINE = [_speed(0, 1.5), _wp(1, 0, 0, 5), _wp(2, 30, 0, 5), _wp(3, 60, 0, 5), _wp(4, 90, 0, 5)]
 
 
+def test_the_mode_table_round_trips_and_matches_px4s_numbers() -> None:
+    """Each selectable mode back from its HEARTBEAT custom_mode, its DO_SET_MODE params and
+    its standard mode; goto shows as hold (PX4's reposition is AUTO.LOITER)."""
+    from controller_service import modes
+    from controller_service.modes import Mode
+
+    for s in modes.SELECTABLE:
+        assert modes.mode_of_custom(s.custom_mode) == s.mode
+        assert modes.mode_of_px4(s.main, s.sub if s.sub else math.nan) == s.mode
+        assert s.custom_mode == CUSTOM[s.name]
+        if s.standard:
+            assert modes.mode_of_standard(s.standard) == s.mode
+    assert modes.spec(Mode.GOTO).custom_mode == CUSTOM["hold"]
+    assert modes.mode_of_custom(CUSTOM["hold"]) == Mode.HOLD
+    assert modes.mode_of_px4(4, math.nan) is None and modes.mode_of_px4(0, 0) is None
+    assert modes.mode_of_standard(0) is None and modes.mode_of_standard(2) is None  # ORBIT
+    assert modes.NAMES["stop"] == Mode.MANUAL and "goto" not in modes.NAMES
+
+
 class Station(RecordingSession):
     """A ground station that waits on simulated time (the LOCAL_POSITION_NED it receives)."""
 
@@ -109,12 +128,19 @@ class Station(RecordingSession):
         return self.cmd(command_long(command, *p, target=(1, 1)))
 
     def mode(self, mode: str) -> tuple[Any, Any]:
-        """The next HEARTBEAT and CURRENT_MODE showing ``mode``."""
+        """HEARTBEAT and CURRENT_MODE, requested now, showing ``mode`` (the streams run on
+        wall time: in lockstep, many simulated seconds pass between two)."""
         mark = len(self.got)
-        assert self.long(512, 436) == ACCEPTED
-        hb = self.first("HEARTBEAT", mark, lambda m: m.custom_mode == CUSTOM[mode])
-        cur = self.first("CURRENT_MODE", mark, lambda m: m.custom_mode == CUSTOM[mode])
+        assert self.long(512, 0) == ACCEPTED and self.long(512, 436) == ACCEPTED
+        hb = self.first("HEARTBEAT", mark, lambda m: m.custom_mode == CUSTOM[mode], math.inf)
+        cur = self.first("CURRENT_MODE", mark, lambda m: m.custom_mode == CUSTOM[mode], math.inf)
         return hb, cur
+
+    def now(self, msg_id: int, kind: str, pred: Callable[[Any], bool]) -> Any:
+        """The message ``msg_id`` requested now (REQUEST_MESSAGE), with ``pred``."""
+        mark = len(self.got)
+        assert self.long(512, msg_id) == ACCEPTED
+        return self.first(kind, mark, pred, math.inf)
 
     def position(self) -> Any:
         mark = len(self.got)
@@ -180,13 +206,13 @@ def test_pause_and_continue_keep_the_missions_progress(gcs: Station) -> None:
     assert gcs.long(176, 129, 4, 3) == ACCEPTED  # MAVSDK's pause_mission: hold
     gcs.text("mission paused at item 3", texts)
     gcs.mode("hold")
-    paused = gcs.first("MISSION_CURRENT", len(gcs.got), lambda m: m.mission_state == 4)
+    paused = gcs.now(42, "MISSION_CURRENT", lambda m: m.mission_state == 4)
     assert paused.seq == 3  # progress kept: heading for item 3
     gcs.positions(10.0)  # holding a while
     mark, texts = len(gcs.got), len(gcs.texts)
     assert gcs.long(176, 129, 4, 4) == ACCEPTED  # MAVSDK's start_mission again: it resumes
     gcs.text("mission resumed at item 3", texts)
-    cur = gcs.first("MISSION_CURRENT", mark, lambda m: m.mission_state == 3)
+    cur = gcs.now(42, "MISSION_CURRENT", lambda m: m.mission_state == 3)
     assert cur.seq == 3  # not item 0 again
     reached = gcs.first("MISSION_ITEM_REACHED", mark, sim_s=90.0)
     assert reached.seq == 3  # the next item reached is the one it was heading for
@@ -203,7 +229,7 @@ def test_pause_and_continue_keep_the_missions_progress(gcs: Station) -> None:
 
 def test_goto_ends_orbiting_the_point_and_its_speed_changes(gcs: Station) -> None:
     here = gcs.position()
-    north, east = here.x + 20.0, here.y + 80.0
+    north, east = here.x + 10.0, here.y + 60.0
     lat, lon = HOME.global_of(north, east)
     texts = len(gcs.texts)
     goto = command_int(
@@ -222,15 +248,15 @@ def test_goto_ends_orbiting_the_point_and_its_speed_changes(gcs: Station) -> Non
     hb, _ = gcs.mode("hold")  # shown as hold (AUTO.LOITER), as PX4 shows a reposition
     assert hb.custom_mode == CUSTOM["hold"]
     gcs.text("goto: arrived, orbiting the point", texts, sim_s=200.0)
-    track = gcs.positions(60.0)
+    track = gcs.positions(45.0)  # a quarter of a lap and more
     r = np.hypot(track[:, 0] - north, track[:, 1] - east)
     assert abs(float(np.median(r)) - 30.0) < 5.0, r  # round the point, at the hold radius
     assert float(np.ptp(np.arctan2(track[:, 1] - east, track[:, 0] - north))) > 1.0  # going round
     assert abs(float(np.median(track[:, 2])) - 8.0) < 1.0
     assert gcs.long(178, 1, 1.4, -1, 0) == ACCEPTED  # MAVSDK's set_current_speed
-    gcs.positions(30.0)  # the law settles on the new pace
+    gcs.positions(20.0)  # the law settles on the new pace
     mark = len(gcs.got)
-    gcs.positions(20.0)
+    gcs.positions(15.0)
     v = [math.hypot(m.vx, m.vy) for m in gcs.got[mark:] if m.get_type() == "LOCAL_POSITION_NED"]
     assert abs(float(np.median(v)) - 1.4) < 0.2, np.median(v)
 
