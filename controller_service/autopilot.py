@@ -556,7 +556,7 @@ class Autopilot:
             self._say(f"no mission item {seq}", WARNING)
             return DENIED
         self.current, self.complete = seq, False
-        if self.mode == Mode.MISSION and self.following:
+        if self.mode == Mode.MISSION and self.following and self.scenario is None:
             self._say(f"mission restarted at item {seq}")
             self._enter(Mode.MISSION, again=True)
         return ACCEPTED

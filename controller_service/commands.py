@@ -36,7 +36,7 @@ The parameters each command takes (``n``: param1..param7; positions as COMMAND_I
 * DO_CHANGE_SPEED (178): 1 speed type: NaN, 0 (airspeed) or 1 (ground speed) both mean the
   speed through the water; 2 speed m/s, -1 or NaN no change, -2 back to the default; 3
   throttle is ignored (this vehicle sets speeds, as ArduSub does).
-* MISSION_START (300): 1 first item, 2 last item (NaN: 0, the whole mission).
+* MISSION_START (300): 1 first item, 2 last item (0: the end), both required.
 * DO_SET_MISSION_CURRENT (224): 1 item (-1: the present one), 2 reset 0/1 (NaN: 0; a reset
   makes a completed mission resumable from the item).
 * SET_MESSAGE_INTERVAL (511): 1 message id, 2 interval us (-1 off, 0 default).
@@ -224,8 +224,8 @@ def _change_speed(req: CommandRequest, c: _Ctx) -> int:
 
 
 def _mission_start(req: CommandRequest, c: _Ctx) -> int:
-    p = req.params
-    return c.ap.start_mission(whole(p, 1, 0, ITEM_MAX, 0), whole(p, 2, 0, ITEM_MAX, 0))
+    p = req.params  # no default: the spec gives none, and a start must say where
+    return c.ap.start_mission(whole(p, 1, 0, ITEM_MAX), whole(p, 2, 0, ITEM_MAX))
 
 
 def _set_current(req: CommandRequest, c: _Ctx) -> int:
@@ -280,6 +280,13 @@ HANDLERS: dict[int, Callable[[CommandRequest, _Ctx], int]] = {
     REQUEST_AUTOPILOT_CAPABILITIES: _capabilities,
     GET_HOME_POSITION: lambda req, c: ACCEPTED,  # the node sends it (command_replies)
 }
+
+
+#: The commands whose param1 must be a number in its range, and is DENIED otherwise before
+#: anything acts (tests/test_fuzz.py sends them hostile values). The others take NaN or
+#: anything in param1 (a default, or an unused one), or -1 (DO_SET_MISSION_CURRENT).
+PARAM1_CHECKED = frozenset({ARM_DISARM, DO_SET_MODE, DO_SET_STANDARD_MODE, DO_PAUSE_CONTINUE,
+                            MISSION_START, SET_MESSAGE_INTERVAL, REQUEST_MESSAGE})  # fmt: skip
 
 
 def command_result(

@@ -168,7 +168,7 @@ def test_guided_commands_not_now_or_invalid(link: RecordingSession) -> None:
     assert _long(link, 193, NAN) == DENIED and _long(link, 193, 2) == DENIED
     assert _long(link, 224, 9) == FAILED  # no item 9 (spec: FAILED)
     assert _long(link, 224, -1) == ACCEPTED  # the present item
-    assert _long(link, 300) == DENIED  # MISSION_START, NaN items: from 0, but disarmed
+    assert _long(link, 300) == DENIED  # MISSION_START with NaN items: it must say where
 
 
 def test_armed_goto_speed_and_return_are_taken(link: RecordingSession) -> None:
