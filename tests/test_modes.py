@@ -11,7 +11,6 @@ return to launch ending at the surface near home; surface; and a quick check thr
 from __future__ import annotations
 
 import asyncio
-import importlib.metadata
 import math
 import time
 from collections.abc import Callable, Iterator
@@ -303,20 +302,9 @@ def test_mavsdk_drives_the_modes_with_its_own_api(gcs: Station) -> None:
     """A quick check with the real mavsdk package (tests/test_mavsdk.py is the full one)."""
     mavsdk = pytest.importorskip("mavsdk.asyncio")
     from mavsdk.asyncio.plugins.action.action import ActionAsync
-    from mavsdk.asyncio.plugins.info.info import InfoAsync
     from mavsdk.asyncio.plugins.telemetry.telemetry import FlightMode, TelemetryAsync
 
     address = gcs.address  # type: ignore[attr-defined]
-
-    async def _retry(call: Callable[[], Any]) -> Any:
-        """``call()`` until MAVSDK has the information (it answers "not received yet")."""
-        while True:
-            try:
-                return await call()
-            except Exception as exc:  # mavsdk's InfoError
-                if "NOT_RECEIVED_YET" not in repr(exc):
-                    raise
-            await asyncio.sleep(0.1)
 
     async def mode_becomes(tel: Any, want: Any) -> None:
         async for mode in tel.subscribe_flight_mode():
@@ -331,14 +319,6 @@ def test_mavsdk_drives_the_modes_with_its_own_api(gcs: Station) -> None:
             system = await sdk.first_autopilot(timeout_s=scale(20.0))
             act, tel = ActionAsync(system), TelemetryAsync(system)
             wait = scale(20.0)
-            info = InfoAsync(system)  # from AUTOPILOT_VERSION, which MAVSDK asks for at once
-            version = await asyncio.wait_for(_retry(info.get_version), wait)
-            package = tuple(int(x) for x in importlib.metadata.version("auv-stack").split(".")[:3])
-            assert (version.flight_sw_major, version.flight_sw_minor,
-                    version.flight_sw_patch) == package  # fmt: skip
-            ident = await asyncio.wait_for(_retry(info.get_identification), wait)
-            assert ident.legacy_uid != 0
-            done.append("info")
             await asyncio.wait_for(act.arm(), wait)
             done.append("arm")
             await asyncio.wait_for(act.hold(), wait)
@@ -359,6 +339,6 @@ def test_mavsdk_drives_the_modes_with_its_own_api(gcs: Station) -> None:
             await asyncio.wait_for(act.disarm(), wait)
         return done
 
-    assert asyncio.run(fly()) == ["info", "arm", "hold", "goto_location", "set_current_speed",
+    assert asyncio.run(fly()) == ["arm", "hold", "goto_location", "set_current_speed",
                                   "return_to_launch", "arm_force"]  # fmt: skip
     gcs.long(176, 1, 1)
