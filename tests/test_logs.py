@@ -96,7 +96,12 @@ def _rss_mb_pair(sim: Proc, ctl: Controller) -> tuple[float, float]:
 MAX_GROWTH_KB_PER_S = 2.0
 
 
-@pytest.mark.parametrize("logs", [True, False], ids=["both_logs", "no_logs"])
+# Without logs the run keeps no rows either (test_no_path_keeps_no_rows checks the writer); the
+# long process run of that case is in the slow set, to keep the default suite in its budget.
+@pytest.mark.parametrize(
+    "logs",
+    [pytest.param(True, id="both_logs"), pytest.param(False, id="no_logs", marks=pytest.mark.slow)],
+)
 def test_memory_stays_flat_over_a_long_lockstep_run(
     processes: Processes, tmp_path: Path, logs: bool
 ) -> None:
