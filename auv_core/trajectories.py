@@ -87,16 +87,34 @@ class Helix:
     x0_m: float = 0.0
     z0_m: float = 0.0
 
+    def params(self) -> FloatArray:
+        """The helix as the flat array :func:`helix_sample_into` reads (HELIX slots), (6,)."""
+        return np.array([self.radius_m, self.omega_rad_s, self.y_offset_m, self.descent_m_s,
+                         self.x0_m, self.z0_m])  # fmt: skip
+
     def sample(self, t: float) -> ReferenceSample:
-        r, w = self.radius_m, self.omega_rad_s
-        s, c = math.sin(w * t), math.cos(w * t)
-        p = np.array([r * s + self.x0_m, r * c - self.y_offset_m, self.descent_m_s * t + self.z0_m])
-        v = np.array([r * w * c, -r * w * s, self.descent_m_s])
-        a = np.array([-r * w * w * s, -r * w * w * c, 0.0])
-        theta, psi, theta_dot, psi_dot = tangent_attitude(v, a)
-        eta_d = np.array([p[0], p[1], p[2], 0.0, theta, psi])
-        eta_d_dot = np.array([v[0], v[1], v[2], 0.0, theta_dot, psi_dot])
-        return ReferenceSample(eta_d=eta_d, eta_d_dot=eta_d_dot, p_ddot=a)
+        eta_d, eta_d_dot, p_ddot = np.empty(6), np.empty(6), np.empty(3)
+        helix_sample_into(self.params(), float(t), eta_d, eta_d_dot, p_ddot)
+        return ReferenceSample(eta_d=eta_d, eta_d_dot=eta_d_dot, p_ddot=p_ddot)
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def helix_sample_into(
+    hp: FloatArray, t: float, eta_d: FloatArray, eta_d_dot: FloatArray, p_ddot: FloatArray
+) -> None:
+    """:meth:`Helix.sample` at ``t`` into eta_d (6,), eta_d_dot (6,), p_ddot (3,); ``hp`` is
+    :meth:`Helix.params` (radius, omega, y offset, descent, x0, z0). Compiled, so the study
+    loop (ground_tools/study_loop.py) calls the very same function as the step-by-step one."""
+    r, w, y_off, v_z, x0, z0 = hp[0], hp[1], hp[2], hp[3], hp[4], hp[5]
+    s, c = math.sin(w * t), math.cos(w * t)
+    vn, ve = r * w * c, -r * w * s
+    an, ae = -r * w * w * s, -r * w * w * c
+    theta, psi, theta_dot, psi_dot = tangent_angles(vn, ve, v_z, an, ae, 0.0)
+    eta_d[0], eta_d[1], eta_d[2] = r * s + x0, r * c - y_off, v_z * t + z0
+    eta_d[3], eta_d[4], eta_d[5] = 0.0, theta, psi
+    eta_d_dot[0], eta_d_dot[1], eta_d_dot[2] = vn, ve, v_z
+    eta_d_dot[3], eta_d_dot[4], eta_d_dot[5] = 0.0, theta_dot, psi_dot
+    p_ddot[0], p_ddot[1], p_ddot[2] = an, ae, 0.0
 
 
 #: Scenario 1: the spiral (paper Section 4.1).

@@ -909,26 +909,23 @@ class Controller:
         self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray, row: FloatArray
     ) -> None:
         """One period, written into a flat output row (N_OUT,) laid out as :data:`OUTPUT`."""
-        s = self.state
-        controller_step(
-            self._code,
-            eta,
-            nu,
-            ref.eta_d,
-            ref.eta_d_dot,
-            ref.p_ddot,
-            self._cfg,
-            self._p,
-            self._m,
-            self._m_inv,
-            self._r_g,
-            s.outer,
-            s.frozen,
-            s.integrals,
-            *self._bufs,
-            self._work,
-            row,
+        # mypy's view of a numba Dispatcher counts no star-argument
+        controller_step(  # type: ignore[call-arg]
+            self._code, eta, nu, ref.eta_d, ref.eta_d_dot, ref.p_ddot, *self.kernel_state(), row
         )
+
+    def kernel_state(self) -> tuple[Any, ...]:
+        """The arguments of :func:`controller_step` after the reference and before the output
+        row (configuration, model, state, scratch): what a compiled caller (the study loop)
+        passes to step the same controller as :meth:`step_into` does."""
+        s = self.state
+        return (self._cfg, self._p, self._m, self._m_inv, self._r_g, s.outer, s.frozen,
+                s.integrals, *self._bufs, self._work)  # fmt: skip
+
+    @property
+    def code(self) -> int:
+        """The method's number, :func:`controller_step`'s first argument."""
+        return self._code
 
     def step(self, ref: ReferenceSample, eta: FloatArray, nu: FloatArray) -> ControlOutput:
         row = np.empty(N_OUT)

@@ -39,12 +39,17 @@ amplitude and twice the frequency (0.6 m about zero reads as A of about 0.3 m: n
 from __future__ import annotations
 
 import math
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
+import numba
 import numpy as np
 
 from auv_core.kinematics import FloatArray
-from ground_tools.closed_loop import RunRecord
+from auv_core.layout import Layout
+
+if TYPE_CHECKING:
+    from ground_tools.closed_loop import RunRecord
 
 DOF = ("x", "y", "z", "phi", "theta", "psi")
 SLIDING = {"u": 0, "p": 3, "q": 4, "r": 5}
@@ -155,6 +160,12 @@ def settle_verdict(t: FloatArray, err: FloatArray, *, window_s: float = WINDOW_S
     tw, ew = t[inside], err[inside]
     if not (np.all(np.isfinite(tw)) and np.all(np.isfinite(ew))):
         raise ValueError("t and err must be finite in the window")
+    return window_verdict(tw, np.linalg.norm(ew[:, 0:3], axis=1), ew[:, 4])
+
+
+def window_verdict(tw: FloatArray, pos: FloatArray, theta_e: FloatArray) -> dict[str, Any]:
+    """:func:`settle_verdict` from the window's samples: times ``tw`` (s), the position error
+    norm ``pos`` (m) and the pitch error ``theta_e`` (rad), each (n_w,) and finite."""
     out: dict[str, Any] = {
         "verdict": "too_short", "settled": False, "theta_amplitude_deg": None,
         "position_amplitude_m": None, "position_drift_m": None, "position_median_m": None,
@@ -163,10 +174,9 @@ def settle_verdict(t: FloatArray, err: FloatArray, *, window_s: float = WINDOW_S
     if len(tw) < 2:
         return out
     span = float(tw[-1] - tw[0])
-    pos = np.linalg.norm(ew[:, 0:3], axis=1)
-    theta_e = np.degrees(ew[:, 4])
+    theta_deg = np.degrees(theta_e)
     slope, pos_res = _line_residual(tw, pos)
-    _, theta_res = _line_residual(tw, theta_e)
+    _, theta_res = _line_residual(tw, theta_deg)
     a_theta, a_pos = _amplitude(theta_res), _amplitude(pos_res)
     drift, median = slope * span, float(np.median(pos))
     out.update(
@@ -195,37 +205,191 @@ def _per_dof_or_none(values: FloatArray | None) -> dict[str, float | None]:
     return dict(_per_dof(values))
 
 
+#: The running sums behind :func:`metrics_of`, one flat row (STYLE.md 12): counts, the sums of
+#: |e| and e^2 (all and steady), the commands' total variation and saturated counts, each
+#: sliding variable's peak and the first time after it within the band, the settling time.
+SUMS = Layout(
+    (("n", 1), ("abs", 6), ("sq", 6), ("steady_n", 1), ("steady_abs", 6), ("steady_sq", 6),
+     ("tv", 4), ("prev_act", 4), ("saturated", 4), ("peak", 6), ("reach_t", 6),
+     ("reached", 6), ("pos", 1), ("settle_t", 1), ("exceeded", 1), ("t0", 1), ("t1", 1),
+     ("t_last", 1), ("window_n", 1), ("window_finite", 1))
+)  # fmt: skip
+A_N, A_ABS, A_SQ, A_SN, A_SABS, A_SSQ, A_TV, A_PREV, A_SAT = SUMS.starts(
+    "n", "abs", "sq", "steady_n", "steady_abs", "steady_sq", "tv", "prev_act", "saturated"
+)
+A_PEAK, A_REACH_T, A_REACHED, A_POS, A_SETTLE, A_EXCEEDED = SUMS.starts(
+    "peak", "reach_t", "reached", "pos", "settle_t", "exceeded"
+)
+A_T0, A_T1, A_TLAST, A_WN, A_WFINITE = SUMS.starts("t0", "t1", "t_last", "window_n",
+                                                   "window_finite")  # fmt: skip
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def accumulate(
+    acc: FloatArray,
+    t: float,
+    err: FloatArray,
+    sliding: FloatArray,
+    actuators: FloatArray,
+    command: FloatArray,
+    window_s: float,
+    pos_w: FloatArray,
+    theta_w: FloatArray,
+) -> None:
+    """Add one control period to the sums ``acc`` (:data:`SUMS`), and to the steady window's
+    position and pitch errors ``pos_w``, ``theta_w`` when ``t >= window_s``.
+
+    The streaming form of the module docstring's definitions, summed in the order numpy sums
+    a whole record along its time axis, so :func:`metrics_of` gives the very numbers the
+    array forms (:func:`reaching_time`, :func:`last_exceedance`, means) give, bit for bit.
+    ``err`` (6,) is eta - eta_d with the angles wrapped; ``sliding`` (6,), ``actuators`` (4,)
+    and ``command`` (4,) are the row's.
+    """
+    k = int(acc[A_N])
+    if k == 0:
+        acc[A_T0] = t
+        acc[A_WFINITE] = 1.0
+    elif k == 1:
+        acc[A_T1] = t
+    acc[A_TLAST] = t
+    steady = t >= window_s
+    for i in range(6):
+        e = err[i]
+        acc[A_ABS + i] += abs(e)
+        acc[A_SQ + i] += e * e
+        if steady:
+            acc[A_SABS + i] += abs(e)
+            acc[A_SSQ + i] += e * e
+            if not math.isfinite(e):
+                acc[A_WFINITE] = 0.0
+        mag = abs(sliding[i])
+        if k == 0 or mag > acc[A_PEAK + i]:  # the first maximum, as argmax takes it
+            acc[A_PEAK + i] = mag
+            acc[A_REACHED + i] = 1.0 if mag <= SLIDING_BAND * mag else 0.0
+            acc[A_REACH_T + i] = t
+        elif acc[A_REACHED + i] == 0.0 and mag <= SLIDING_BAND * acc[A_PEAK + i]:
+            acc[A_REACHED + i] = 1.0
+            acc[A_REACH_T + i] = t
+    for i in range(4):
+        if k > 0:
+            acc[A_TV + i] += abs(actuators[i] - acc[A_PREV + i])
+        acc[A_PREV + i] = actuators[i]
+        if abs(command[i]) >= 1.0 - SATURATION_TOL:
+            acc[A_SAT + i] += 1.0
+    pos = math.sqrt(err[0] * err[0] + err[1] * err[1] + err[2] * err[2])
+    acc[A_POS] = pos
+    if acc[A_EXCEEDED] > 0.0:  # the sample after the last one above the band
+        acc[A_SETTLE] = t
+    acc[A_EXCEEDED] = 1.0 if abs(pos) > SETTLING_BAND_M else 0.0
+    if acc[A_EXCEEDED] > 0.0:
+        acc[A_SETTLE] = t  # unless another sample follows
+    if steady:
+        w = int(acc[A_WN])
+        pos_w[w] = pos
+        theta_w[w] = err[4]
+        acc[A_WN] = w + 1
+        acc[A_SN] += 1.0
+    acc[A_N] = k + 1
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _accumulate_rows(
+    acc: FloatArray,
+    t: FloatArray,
+    err: FloatArray,
+    sliding: FloatArray,
+    actuators: FloatArray,
+    command: FloatArray,
+    window_s: float,
+    pos_w: FloatArray,
+    theta_w: FloatArray,
+) -> None:
+    for k in range(t.shape[0]):
+        accumulate(acc, t[k], err[k], sliding[k], actuators[k], command[k], window_s, pos_w,
+                   theta_w)  # fmt: skip
+
+
+@dataclass(frozen=True)
+class MetricSums:
+    """What the metrics of one run need: the sums (:data:`SUMS`) and the steady window's
+    position and pitch errors (n_w,), starting at time ``window_t0`` (s), every ``window_dt``."""
+
+    acc: FloatArray
+    window_s: float
+    window_t: FloatArray  # (n_w,) s
+    pos_w: FloatArray  # (n_w,) m
+    theta_w: FloatArray  # (n_w,) rad
+
+    @classmethod
+    def empty(cls, window_t: FloatArray, window_s: float) -> MetricSums:
+        """Sums at zero for a run whose steady window holds the samples at ``window_t``."""
+        n_w = len(window_t)
+        return cls(np.zeros(SUMS.size), float(window_s), window_t, np.empty(n_w), np.empty(n_w))
+
+
+def summarize(rec: RunRecord, *, window_s: float = WINDOW_S) -> MetricSums:
+    """The sums of a whole record (what the compiled study loop keeps as it goes)."""
+    if not math.isfinite(window_s):
+        raise ValueError(f"window_s must be finite, got {window_s!r}")
+    t = np.ascontiguousarray(rec.t, dtype=np.float64)
+    sums = MetricSums.empty(t[t >= window_s], window_s)
+    _accumulate_rows(sums.acc, t, np.ascontiguousarray(rec.error),
+                     np.ascontiguousarray(rec.sliding), np.ascontiguousarray(rec.actuators),
+                     np.ascontiguousarray(rec.command), float(window_s), sums.pos_w,
+                     sums.theta_w)  # fmt: skip
+    return sums
+
+
 def run_metrics(rec: RunRecord, *, window_s: float = WINDOW_S) -> dict[str, Any]:
-    """The JSON metrics of one run (SI units); the steady ones over ``t >= window_s`` (s).
+    """The JSON metrics of one run (SI units); the steady ones over ``t >= window_s`` (s)."""
+    return metrics_of(summarize(rec, window_s=window_s), wall_s=rec.wall_s)
+
+
+def metrics_of(sums: MetricSums, *, wall_s: float) -> dict[str, Any]:
+    """The JSON metrics of one run from its sums (SI units).
 
     Every value is a float, a bool, None or a dict of those: never NaN, so the document passes
     ``json.dumps(..., allow_nan=False)`` (only "realtime_factor" of a run with no wall time is
     infinite).
     """
-    err = rec.error
-    sliding = {
-        name: reaching_time(rec.t, rec.sliding[:, row], SLIDING_BAND)
-        for name, row in SLIDING.items()
-    }
-    pos = np.linalg.norm(err[:, :3], axis=1)
-    tv = np.sum(np.abs(np.diff(rec.actuators, axis=0)), axis=0)
-    duration = float(rec.t[-1] + (rec.t[1] - rec.t[0]))
-    verdict = settle_verdict(rec.t, err, window_s=window_s)
-    steady = err[rec.t >= window_s]
-    saturated = np.mean(np.abs(rec.command) >= 1.0 - SATURATION_TOL, axis=0)
+    acc = sums.acc
+    n = int(acc[A_N])
+    if n < 2:
+        raise ValueError("the metrics need a run of at least two control periods")
+    if int(acc[A_WN]) != len(sums.window_t):
+        raise ValueError("the steady window's samples do not match its times")
+    if not (acc[A_WFINITE] > 0.0 and np.all(np.isfinite(sums.window_t))):
+        raise ValueError("t and err must be finite in the window")
+    duration = float(acc[A_TLAST] + (acc[A_T1] - acc[A_T0]))
+    sliding = {}
+    for name, row in SLIDING.items():
+        if acc[A_PEAK + row] == 0.0:
+            sliding[name] = 0.0
+        elif acc[A_REACHED + row] > 0.0:
+            sliding[name] = float(acc[A_REACH_T + row])
+        else:
+            sliding[name] = duration
+    n_steady = int(acc[A_SN])
+    steady_abs = acc[SUMS["steady_abs"]] / n_steady if n_steady else None
+    steady_sq = acc[SUMS["steady_sq"]] / n_steady if n_steady else None
+    verdict = window_verdict(sums.window_t, sums.pos_w, sums.theta_w)
     return {
-        "mae": _per_dof(np.mean(np.abs(err), axis=0)),
-        "mse": _per_dof(np.mean(err**2, axis=0)),
+        "mae": _per_dof(acc[SUMS["abs"]] / n),
+        "mse": _per_dof(acc[SUMS["sq"]] / n),
         "sliding_convergence_s": sliding,
-        "input_total_variation": {n: float(v) for n, v in zip(INPUTS, tv, strict=True)},
-        "final_position_error_m": float(pos[-1]),
-        "settling_time_s": last_exceedance(rec.t, pos, SETTLING_BAND_M),
-        "wall_s": rec.wall_s,
-        "realtime_factor": duration / rec.wall_s if rec.wall_s > 0 else float("inf"),
-        "window_s": float(window_s),
-        "mae_steady": _per_dof_or_none(np.mean(np.abs(steady), axis=0) if len(steady) else None),
-        "mse_steady": _per_dof_or_none(np.mean(steady**2, axis=0) if len(steady) else None),
-        "saturation_fraction": {n: float(v) for n, v in zip(INPUTS, saturated, strict=True)},
+        "input_total_variation": {
+            k: float(v) for k, v in zip(INPUTS, acc[SUMS["tv"]], strict=True)
+        },
+        "final_position_error_m": float(acc[A_POS]),
+        "settling_time_s": float(acc[A_SETTLE]),
+        "wall_s": wall_s,
+        "realtime_factor": duration / wall_s if wall_s > 0 else float("inf"),
+        "window_s": float(sums.window_s),
+        "mae_steady": _per_dof_or_none(steady_abs),
+        "mse_steady": _per_dof_or_none(steady_sq),
+        "saturation_fraction": {
+            k: float(v) / n for k, v in zip(INPUTS, acc[SUMS["saturated"]], strict=True)
+        },
         "verdict": verdict,
         "settled": bool(verdict["settled"]),
     }

@@ -23,8 +23,9 @@ from auv_core.vehicle import VehicleParams
 from controller_service.controller import make_controller
 from controller_service.gains import METHODS, PAPER_METHODS, Gains
 from controller_service.telemetry import Tap, actuator_limits, make_tap
-from ground_tools.closed_loop import RunRecord, run_closed_loop
-from ground_tools.metrics import DOF, SLIDING, run_metrics
+from ground_tools.closed_loop import RunRecord
+from ground_tools.metrics import DOF, SLIDING, metrics_of
+from ground_tools.study_loop import StudyResult, run_study_loop
 from ground_tools.sweep.setup import initial_state
 from ground_tools.sweep.spec import InitialState
 from vehicle_sim import plant
@@ -98,16 +99,18 @@ def run_one(
     progress: Callable[[float], None] | None = None,
     tap: Tap | None = None,
     run: str = "",
-) -> RunRecord:
-    """One closed-loop run of a scenario with one method (``auv-ground reproduce`` and
-    ``sweep`` both come here); ``initial_state`` defaults to the paper's start of ``subcase``."""
+    record: bool = False,
+) -> StudyResult:
+    """One closed-loop run of a scenario with one method in the compiled study loop
+    (``auv-ground reproduce``, ``sweep`` and ``tune`` all come here); ``initial_state``
+    defaults to the paper's start of ``subcase``. ``record`` keeps every row (``--out``)."""
     dist = make_disturbance(
         spec.disturbance or f"scenario{spec.scenario}", seed=spec.seed, current_n=spec.current_n
     )
     controller = make_controller(method=method, gains=gains, model=model, dt=spec.dt_s)
     if initial_state is None:
         initial_state = plant.initial_state(eta=scenario_initial_eta(spec.scenario, subcase))
-    return run_closed_loop(
+    return run_study_loop(
         plant_params=plant_params,
         controller=controller,
         reference=scenario_reference(spec.scenario),
@@ -115,6 +118,8 @@ def run_one(
         dt=spec.dt_s,
         initial_state=initial_state,
         disturbance=dist,
+        window_s=spec.window_s,
+        record=record,
         progress=progress,
         tap=tap,
         run=run,
@@ -174,16 +179,19 @@ def run_study(
             label = f"{method} subcase {sub}" if spec.scenario == 1 else method
             cb = progress.start(label) if progress is not None else None
             start = None if spec.start is None else initial_state(spec.start, spec.scenario, sub)
-            rec = run_one(
+            result = run_one(
                 spec, method, sub, plant_params=plant_params, gains=gains, model=model,
                 initial_state=start, progress=cb, tap=tap, run=run_name(spec.scenario, method, sub),
+                record=out_dir is not None,
             )  # fmt: skip
             if progress is not None:
                 progress.finish_run()
-            entry = {"method": method, "subcase": sub, **run_metrics(rec, window_s=spec.window_s)}
-            runs.append(entry)
+            metrics = metrics_of(result.sums, wall_s=result.wall_s)
+            runs.append({"method": method, "subcase": sub, **metrics})
             if out_dir is not None:
-                save_record(out_dir / f"scenario{spec.scenario}_{method}_sub{sub}.npz", rec)
+                save_record(
+                    out_dir / f"scenario{spec.scenario}_{method}_sub{sub}.npz", result.record
+                )
     return {
         "scenario": spec.scenario,
         "duration_s": spec.duration_s,

@@ -55,7 +55,7 @@ def run_point(point_dict: dict[str, Any]) -> dict[str, Any]:
 
 
 def _metrics_of(point: Point, wall0: float) -> dict[str, Any]:
-    from ground_tools.metrics import run_metrics
+    from ground_tools.metrics import metrics_of
     from ground_tools.studies import StudySpec, run_one
     from ground_tools.sweep.setup import setup
 
@@ -73,8 +73,8 @@ def _metrics_of(point: Point, wall0: float) -> dict[str, Any]:
                 f"{point.budget_s:g} s), {100 * fraction:.0f}% simulated"
             )
 
-    rec = run_one(spec, point.method, point.subcase, progress=watchdog, **parts)
-    metrics = run_metrics(rec, window_s=point.window_s)
+    result = run_one(spec, point.method, point.subcase, progress=watchdog, **parts)
+    metrics = metrics_of(result.sums, wall_s=result.wall_s)
     for key in ("wall_s", "realtime_factor"):
         metrics.pop(key, None)
     return metrics
