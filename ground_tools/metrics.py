@@ -312,19 +312,29 @@ def _accumulate_rows(
 @dataclass(frozen=True)
 class MetricSums:
     """What the metrics of one run need: the sums (:data:`SUMS`) and the steady window's
-    position and pitch errors (n_w,), starting at time ``window_t0`` (s), every ``window_dt``."""
+    position and pitch errors (n_w,). The window's times are ``times`` when given, else the
+    grid k dt from k = ``first`` on (a study's, not kept: 4 MB over 5000 s)."""
 
     acc: FloatArray
     window_s: float
-    window_t: FloatArray  # (n_w,) s
     pos_w: FloatArray  # (n_w,) m
     theta_w: FloatArray  # (n_w,) rad
+    times: FloatArray | None = None  # (n_w,) s
+    first: int = 0
+    dt: float = 0.0
+
+    @property
+    def window_t(self) -> FloatArray:
+        """The times of the window's samples (n_w,), s."""
+        if self.times is not None:
+            return self.times
+        return self.dt * np.arange(self.first, self.first + len(self.pos_w), dtype=np.float64)
 
     @classmethod
-    def empty(cls, window_t: FloatArray, window_s: float) -> MetricSums:
-        """Sums at zero for a run whose steady window holds the samples at ``window_t``."""
-        n_w = len(window_t)
-        return cls(np.zeros(SUMS.size), float(window_s), window_t, np.empty(n_w), np.empty(n_w))
+    def empty(cls, n_w: int, window_s: float, **times: Any) -> MetricSums:
+        """Sums at zero for a run with ``n_w`` samples in its steady window; ``times`` as the
+        fields of that name (``times=``, or ``first=`` and ``dt=``)."""
+        return cls(np.zeros(SUMS.size), float(window_s), np.empty(n_w), np.empty(n_w), **times)
 
 
 def summarize(rec: RunRecord, *, window_s: float = WINDOW_S) -> MetricSums:
@@ -332,7 +342,10 @@ def summarize(rec: RunRecord, *, window_s: float = WINDOW_S) -> MetricSums:
     if not math.isfinite(window_s):
         raise ValueError(f"window_s must be finite, got {window_s!r}")
     t = np.ascontiguousarray(rec.t, dtype=np.float64)
-    sums = MetricSums.empty(t[t >= window_s], window_s)
+    window_t = t[t >= window_s]
+    if not np.all(np.isfinite(window_t)):
+        raise ValueError("t and err must be finite in the window")
+    sums = MetricSums.empty(len(window_t), window_s, times=window_t)
     _accumulate_rows(sums.acc, t, np.ascontiguousarray(rec.error),
                      np.ascontiguousarray(rec.sliding), np.ascontiguousarray(rec.actuators),
                      np.ascontiguousarray(rec.command), float(window_s), sums.pos_w,
@@ -356,9 +369,9 @@ def metrics_of(sums: MetricSums, *, wall_s: float) -> dict[str, Any]:
     n = int(acc[A_N])
     if n < 2:
         raise ValueError("the metrics need a run of at least two control periods")
-    if int(acc[A_WN]) != len(sums.window_t):
+    if int(acc[A_WN]) != len(sums.pos_w):
         raise ValueError("the steady window's samples do not match its times")
-    if not (acc[A_WFINITE] > 0.0 and np.all(np.isfinite(sums.window_t))):
+    if not acc[A_WFINITE] > 0.0:
         raise ValueError("t and err must be finite in the window")
     duration = float(acc[A_TLAST] + (acc[A_T1] - acc[A_T0]))
     sliding = {}
@@ -372,7 +385,8 @@ def metrics_of(sums: MetricSums, *, wall_s: float) -> dict[str, Any]:
     n_steady = int(acc[A_SN])
     steady_abs = acc[SUMS["steady_abs"]] / n_steady if n_steady else None
     steady_sq = acc[SUMS["steady_sq"]] / n_steady if n_steady else None
-    verdict = window_verdict(sums.window_t, sums.pos_w, sums.theta_w)
+    window_t = sums.window_t
+    verdict = window_verdict(window_t, sums.pos_w, sums.theta_w)
     return {
         "mae": _per_dof(acc[SUMS["abs"]] / n),
         "mse": _per_dof(acc[SUMS["sq"]] / n),

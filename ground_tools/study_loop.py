@@ -172,7 +172,7 @@ def run_study_loop(
     tapping = tap is not None and tap.enabled
     full = record or tapping
     k_w = window_start(n, dt, window_s)
-    sums = MetricSums.empty(dt * np.arange(k_w, n, dtype=np.float64), window_s)
+    sums = MetricSums.empty(n - k_w, window_s, first=k_w, dt=dt)
     size = n if full else every
     xs, rows, eta_d = (
         np.empty((size, kernels.N_STATE)),
