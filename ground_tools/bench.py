@@ -1,7 +1,11 @@
 """Benchmarks printed on demand (``auv-ground bench``): figures, never assertions.
 
-Each figure is a median over many repetitions measured in this one run, so ratios between
-figures are fair even on a shared machine.
+Every timing key is a median over many repetitions measured in this one run, reported with its
+mean, p90 and p99 beside it (``KEY_mean``, ``KEY_p90``, ``KEY_p99``): on a shared machine the
+mean runs well above the median, and the tail says how much. Where two things are compared they
+run in interleaved rounds, and each figure is printed beside the floor measured in the same run
+(:data:`FLOORS`): the bare UDP ping-pong under the lockstep exchange, the interpreter's start
+under ``--help``, the step-by-step loop beside the compiled study loop.
 """
 
 from __future__ import annotations
@@ -27,13 +31,28 @@ from vehicle_sim.disturbances import make_disturbance
 _COMMAND = np.array([0.6, 0.15, 0.2, -0.3])
 
 
-def _median_us(fn: Callable[[], object], repeats: int) -> float:
+def _samples_s(fn: Callable[[], object], repeats: int) -> list[float]:
     samples = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
         samples.append(time.perf_counter() - t0)
-    return statistics.median(samples) * 1e6
+    return samples
+
+
+def timing(key: str, samples_s: Any, scale: float = 1e6) -> dict[str, float]:
+    """``key`` (the median) with ``key_mean``, ``key_p90`` and ``key_p99``, of samples in s
+    times ``scale`` (1e6: us)."""
+    a = np.asarray(samples_s, dtype=np.float64) * scale
+    if a.size == 0:
+        raise ValueError(f"no samples for {key}")
+    p50, p90, p99 = np.percentile(a, [50.0, 90.0, 99.0])
+    return {key: float(p50), f"{key}_mean": float(np.mean(a)), f"{key}_p90": float(p90),
+            f"{key}_p99": float(p99)}  # fmt: skip
+
+
+def _timed(key: str, fn: Callable[[], object], repeats: int) -> dict[str, float]:
+    return timing(key, _samples_s(fn, repeats))
 
 
 def _cruising_state(p: VehicleParams) -> plant.PlantState:
@@ -50,7 +69,7 @@ def bench_plant(p: VehicleParams, *, repeats: int = 20000, duration_s: float = 1
     state = _cruising_state(p)
     dt = 0.01
 
-    step_us = _median_us(lambda: plant.step(state, _COMMAND, 12.34, dt, p, dist), repeats)
+    step = _timed("plant_step_us", lambda: plant.step(state, _COMMAND, 12.34, dt, p, dist), repeats)
 
     packed = kernels.pack_params(p)
     targets = targets_from_command(_COMMAND, p)
@@ -61,9 +80,11 @@ def bench_plant(p: VehicleParams, *, repeats: int = 20000, duration_s: float = 1
             state.x, targets, 12.34, dt, 1, packed, dist.coef, dist.hold_s, seed, dist.current_n
         )
 
-    kernel_us = _median_us(kernel_call, repeats)
-    ref_us = _median_us(
-        lambda: matrix_plant.rk4(np.asarray(state.x), targets, 12.34, dt, 1, p, dist), 300
+    kernel = _timed("plant_kernel_step_us", kernel_call, repeats)
+    ref = _timed(
+        "plant_reference_numpy_step_us",
+        lambda: matrix_plant.rk4(np.asarray(state.x), targets, 12.34, dt, 1, p, dist),
+        300,
     )
 
     start = plant.initial_state(eta=(0, 0, 2, 0, 0, 0))
@@ -71,10 +92,10 @@ def bench_plant(p: VehicleParams, *, repeats: int = 20000, duration_s: float = 1
     plant.simulate(start, _COMMAND, t0=0.0, duration=duration_s, dt=dt, params=p, disturbance=dist)
     wall = time.perf_counter() - t0
     return {
-        "plant_step_us": step_us,
+        **step,
         "plant_realtime_factor": duration_s / wall,
-        "plant_kernel_step_us": kernel_us,
-        "plant_reference_numpy_step_us": ref_us,
+        **kernel,
+        **ref,
         "plant_open_loop_run_s": duration_s,
         "plant_open_loop_wall_s": wall,
     }
@@ -105,8 +126,12 @@ def run_bench(
         "fractional": lambda: bench_fractional(steps=20_000 if quick else 100_000),
         "mission_path": lambda: bench_mission_path(repeats=2000 if quick else 20_000),
         "closed_loop": lambda: bench_closed_loop(
-            duration_s=100.0 if quick else 1000.0, rss_duration_s=1100.0 if quick else 10_000.0
+            duration_s=100.0 if quick else 1000.0,
+            rounds=2 if quick else 3,
+            rss_duration_s=500.0 if quick else 5000.0,
         ),
+        "codec": lambda: bench_codec(repeats=1000 if quick else 5000),
+        "startup": lambda: bench_startup(repeats=3 if quick else 7),
         "telemetry": lambda: bench_telemetry(
             duration_s=100.0 if quick else 300.0, repeats=2 if quick else 5
         ),
@@ -114,6 +139,7 @@ def run_bench(
             cycles=1000 if quick else 5000,
             lockstep_s=10.0 if quick else 60.0,
             realtime_s=3.0 if quick else 10.0,
+            rounds=2 if quick else 4,
         ),
         "sweep": lambda: bench_sweep(points=4 if quick else 8, rounds=1 if quick else 2),
         "soak": lambda: bench_soak(
@@ -128,14 +154,24 @@ def run_bench(
             results.update(fn())
     results["machine_cores"] = _cores()
     results["quick"] = quick
-    width = max(len(k) for k in results)
-    for key, value in results.items():
-        shown = f"{value:.3f}" if isinstance(value, float) else str(value)
-        print(f"{key:<{width}}  {shown}")
+    print(format_results(results))
     if json_path is not None:
         write_atomic(json_path, json.dumps(results, indent=2) + "\n")
         print(f"wrote {json_path}")
     return results
+
+
+def format_results(results: dict[str, Any]) -> str:
+    """One line a key; a figure with a floor in :data:`FLOORS` shows it beside."""
+    width = max(len(k) for k in results)
+    lines = []
+    for key, value in results.items():
+        shown = f"{value:.3f}" if isinstance(value, float) else str(value)
+        floor = FLOORS.get(key)
+        if floor is not None and isinstance(results.get(floor), float):
+            shown = f"{shown:<12}  (floor {floor} {results[floor]:.3f})"
+        lines.append(f"{key:<{width}}  {shown}")
+    return "\n".join(lines)
 
 
 def _cores() -> int:
@@ -166,7 +202,7 @@ def bench_mission_path(*, repeats: int = 20_000) -> dict[str, float]:
     plan = plan_mission(read_mission(DEFAULT_MISSION), DEFAULT_HOME)
     ts = iter(np.linspace(0.0, plan.duration_s, repeats + 1000))
     plan.sample(0.0)  # compile or load the kernel first
-    return {"mission_path_sample_us": _median_us(lambda: plan.sample(float(next(ts))), repeats)}
+    return _timed("mission_path_sample_us", lambda: plan.sample(float(next(ts))), repeats)
 
 
 def bench_fractional(*, steps: int = 100_000) -> dict[str, float]:
@@ -187,53 +223,71 @@ def bench_fractional(*, steps: int = 100_000) -> dict[str, float]:
         if k in marks:
             marks[k] = statistics.median(window[-5000:]) * 1e6
     return {
-        "fractional_step_us": marks[steps],
+        **timing("fractional_step_us", window[-5000:]),
         "fractional_step_us_at_10k_steps": marks[10_000],
         f"fractional_step_us_at_{steps // 1000}k_steps": marks[steps],
     }
 
 
-def bench_closed_loop(*, duration_s: float = 1000.0, rss_duration_s: float = 10_000.0) -> dict:
-    """Controller step percentiles, the in-process real-time factor and the RSS growth."""
+def bench_closed_loop(
+    *, duration_s: float = 1000.0, rounds: int = 3, rss_duration_s: float = 5000.0
+) -> dict[str, Any]:
+    """The in-process real-time factor of the compiled study loop beside the step-by-step
+    loop's (interleaved rounds, medians), the controller step's percentiles, and the RSS
+    growth over a long study in the compiled loop (its records bounded)."""
     from auv_core.trajectories import ReferenceSample, scenario_initial_eta, scenario_reference
-    from controller_service.controller import Controller
+    from controller_service.controller import Controller, make_controller
     from controller_service.gains import load_gains
     from controller_service.nominal import load_nominal_model
+    from ground_tools.closed_loop import run_closed_loop
     from ground_tools.studies import StudySpec, run_one
 
     p, gains, model = load_vehicle_params(), load_gains(), load_nominal_model()
     spec = StudySpec(2, ("aftfontsmc",), duration_s, 0.01, 1)
     run_one(StudySpec(2, ("aftfontsmc",), 1.0, 0.01, 1), "aftfontsmc", 1, plant_params=p,
             gains=gains, model=model)  # fmt: skip
-    rec = run_one(spec, "aftfontsmc", 1, plant_params=p, gains=gains, model=model)
-    closed_loop_rtf = duration_s / rec.wall_s
-
-    # The controller alone, timed step by step in a closed loop, and the memory over a long run.
-    ctrl = Controller(method="aftfontsmc", gains=gains, model=model, dt=0.01)
     ref = scenario_reference(2)
     dist = make_disturbance("scenario2", seed=1)
-    state = plant.initial_state(eta=scenario_initial_eta(2))
-    n = round(rss_duration_s / 0.01)
-    samples = np.empty(min(n, 200_000))
-    rss_start = 0.0
-    for k in range(n):
+    start = plant.initial_state(eta=scenario_initial_eta(2))
+    compiled, stepwise = [], []
+    for _ in range(rounds):
+        compiled.append(run_one(spec, "aftfontsmc", 1, plant_params=p, gains=gains,
+                                model=model).wall_s)  # fmt: skip
+        law = make_controller(method="aftfontsmc", gains=gains, model=model, dt=0.01)
+        stepwise.append(run_closed_loop(plant_params=p, controller=law, reference=ref,
+                                        duration=duration_s, dt=0.01, initial_state=start,
+                                        disturbance=dist).wall_s)  # fmt: skip
+    rtf, rtf_step = (
+        duration_s / statistics.median(compiled),
+        duration_s / statistics.median(stepwise),
+    )
+
+    # The controller alone, timed step by step in a closed loop.
+    ctrl = Controller(method="aftfontsmc", gains=gains, model=model, dt=0.01)
+    state = start
+    samples = []
+    for k in range(20_000):
         t = 0.01 * k
         s = ref.sample(t)
         sample = ReferenceSample(s.eta_d, s.eta_d_dot, s.p_ddot)
         t0 = time.perf_counter()
         out = ctrl.step(sample, state.eta, state.nu)
-        if k < len(samples):
-            samples[k] = time.perf_counter() - t0
+        samples.append(time.perf_counter() - t0)
         state = plant.step(state, out.command, t, 0.01, p, dist)
-        if k == round(1000.0 / 0.01):
-            rss_start = rss_mb()
-    rss_end = rss_mb()
+
+    before = rss_mb()
+    long = run_one(StudySpec(2, ("aftfontsmc",), rss_duration_s, 0.01, 1), "aftfontsmc", 1,
+                   plant_params=p, gains=gains, model=model)  # fmt: skip
+    grown = rss_mb() - before
     return {
-        "controller_step_us_p50": float(np.percentile(samples, 50) * 1e6),
-        "controller_step_us_p99": float(np.percentile(samples, 99) * 1e6),
-        "closed_loop_realtime_factor": closed_loop_rtf,
-        "closed_loop_rss_growth_mb": rss_end - rss_start,
-        "closed_loop_rss_window_s": rss_duration_s - 1000.0,
+        **timing("controller_step_us", samples),
+        "closed_loop_realtime_factor": rtf,
+        "closed_loop_realtime_factor_step_by_step": rtf_step,
+        "closed_loop_compiled_vs_step_by_step": rtf / rtf_step,
+        "closed_loop_step_us": 1e6 * 0.01 / rtf,
+        "closed_loop_rss_growth_mb": grown,
+        "closed_loop_rss_window_s": rss_duration_s,
+        "closed_loop_rss_run_realtime_factor": rss_duration_s / long.wall_s,
     }
 
 
@@ -284,53 +338,226 @@ def bench_telemetry(*, duration_s: float = 300.0, repeats: int = 3) -> dict[str,
     }
 
 
+def _pingpong_round(sizes: tuple[int, int, int], cycles: int) -> list[float]:
+    """One round of the bare UDP ping-pong (:mod:`ground_tools.pingpong`), another process."""
+    import socket
+    import subprocess
+    import sys
+
+    from ground_tools.pingpong import HOST, drive
+    from ground_tools.run import same_core
+
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind((HOST, 0))
+    sock.settimeout(30.0)
+    peer = subprocess.Popen(
+        [sys.executable, "-m", "ground_tools.pingpong", "--port", str(sock.getsockname()[1]),
+         "--reply-size", str(sizes[2]), "--cycles", str(cycles)],
+        preexec_fn=same_core(),
+    )  # fmt: skip
+    try:
+        times = drive(sock, sizes, cycles)
+    finally:
+        sock.close()
+        peer.wait(timeout=30)
+    return times
+
+
+def _echo_round(cycles: int) -> list[float]:
+    """One round of the MAVLink echo (:mod:`ground_tools.echo`): the project's endpoint and
+    codecs and nothing else, another process."""
+    import subprocess
+    import sys
+
+    from auv_core.link.endpoint import Endpoint
+    from ground_tools.echo import drive
+    from ground_tools.run import same_core
+
+    ep = Endpoint.listen(("127.0.0.1", 0), sysid=1, compid=200)
+    echo = subprocess.Popen(
+        [sys.executable, "-m", "ground_tools.echo", "--connect",
+         f"127.0.0.1:{ep.local_address[1]}", "--cycles", str(cycles)],
+        preexec_fn=same_core(),
+    )  # fmt: skip
+    try:
+        times = drive(ep, cycles)
+    finally:
+        echo.wait(timeout=30)
+        ep.close()
+    return times
+
+
+def _pinned(fn: Callable[[], Any]) -> Any:
+    """``fn()`` with this process on one core, as `auv-ground run` pins the lockstep pair."""
+    import os
+
+    cpus = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
+    if cpus is not None:
+        os.sched_setaffinity(0, {min(cpus)})
+    try:
+        return fn()
+    finally:
+        if cpus is not None:
+            os.sched_setaffinity(0, cpus)
+
+
 def bench_transport(
-    *, cycles: int = 5000, lockstep_s: float = 60.0, realtime_s: float = 10.0
-) -> dict:
-    """The MAVLink floor (echo), the full lockstep stack, and real time at 100 Hz."""
+    *, cycles: int = 5000, lockstep_s: float = 60.0, realtime_s: float = 10.0, rounds: int = 4
+) -> dict[str, Any]:
+    """The floors (a bare UDP ping-pong, the MAVLink echo) in interleaved rounds, the full
+    lockstep stack between them, and real time at 100 Hz.
+
+    The sim reports the lockstep cycle as a mean (``lockstep_cycle_us_mean``) and the
+    state-to-reply round trip of every cycle as percentiles (``lockstep_reply_us``, p50;
+    what the ping-pong floor measures too); ``lockstep_vs_floor_ratio`` is the lockstep's
+    median over the ping-pong's median. Where the sim's stats carry the cycle's own
+    percentiles (``cycle_us_p50``, ...), those are the median.
+    """
+    import tempfile
+
+    from ground_tools.pingpong import lockstep_sizes
+    from ground_tools.run import RunSpec, run_processes
+
+    sizes = lockstep_sizes()
+    per = max(100, cycles // rounds)
+    pong: list[float] = []
+    echo: list[float] = []
+    for _ in range(rounds):  # interleaved, so both see the same machine
+        pong += _pinned(lambda: _pingpong_round(sizes, per))
+        echo += _pinned(lambda: _echo_round(per))
+    with tempfile.TemporaryDirectory() as tmp:
+        lock = run_processes(RunSpec(2, 1, "aftfontsmc", lockstep_s, realtime=False), Path(tmp),
+                             quiet=True)  # fmt: skip
+        stats = json.loads((Path(tmp) / "sim_stats.json").read_text(encoding="utf-8"))
+    with tempfile.TemporaryDirectory() as tmp:
+        real = run_processes(RunSpec(2, 1, "aftfontsmc", realtime_s, realtime=True), Path(tmp),
+                             quiet=True)  # fmt: skip
+    floor = timing("udp_pingpong_us", pong)
+    mavlink_echo = timing("mavlink_echo_cycle_us", echo)
+    mean = float(lock["lockstep_cycle_us"])
+    reply = {f"lockstep_reply_us_p{q}": 1e3 * float(stats[f"latency_ms_p{q}"])
+             for q in (50, 99) if stats.get(f"latency_ms_p{q}") is not None}  # fmt: skip
+    cycle = {f"lockstep_cycle_us_p{q}": float(stats[f"cycle_us_p{q}"])
+             for q in (50, 90, 99) if stats.get(f"cycle_us_p{q}") is not None}  # fmt: skip
+    median = cycle.get("lockstep_cycle_us_p50", reply.get("lockstep_reply_us_p50", mean))
+    return {
+        **floor,
+        "udp_pingpong_bytes": list(sizes),
+        **mavlink_echo,
+        "lockstep_cycle_us": median,
+        "lockstep_cycle_us_mean": mean,
+        **reply,
+        **cycle,
+        "lockstep_vs_floor_ratio": median / floor["udp_pingpong_us"],
+        "lockstep_vs_echo_ratio": median / mavlink_echo["mavlink_echo_cycle_us"],
+        "lockstep_realtime_factor": 0.01 / (mean * 1e-6),
+        "realtime_latency_ms_p50": real["latency_ms_p50"],
+        "realtime_latency_ms_p99": real["latency_ms_p99"],
+        "realtime_period_jitter_ms_p99": real["period_jitter_ms_p99"],
+    }
+
+
+def codec_candidates() -> dict[str, tuple[Callable[[], bytes], Callable[[bytes], object]]]:
+    """The codecs of the vehicle link to time, by name: (encode one cycle's three frames, decode
+    them). pymavlink now; the hook for the compiled codec (auv_core/link/fastcodec.py, issue
+    16) is the entry it adds here beside it, with the same two callables."""
+    from pymavlink.dialects.v20 import common as mavlink
+
+    from auv_core.link.codec import CommandSample, StateSample, encode_command, encode_state
+
+    out_mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    in_mav = mavlink.MAVLink(None)
+    eta, nu = np.array([1.0, 2.0, 3.0, 0.1, 0.05, 0.3]), np.array([1.2, 0.1, 0.0, 0.0, 0.0, 0.01])
+    command = np.array([0.5, 0.1, -0.2, 0.3])
+
+    def encode() -> bytes:
+        att, pos = encode_state(StateSample(10, eta, nu))
+        cmd = encode_command(CommandSample(10_000, command, True, True))
+        return bytes(att.pack(out_mav)) + bytes(pos.pack(out_mav)) + bytes(cmd.pack(out_mav))
+
+    def decode(frames: bytes) -> object:
+        return in_mav.parse_buffer(frames)
+
+    return {"pymavlink": (encode, decode)}
+
+
+def bench_codec(*, repeats: int = 5000) -> dict[str, Any]:
+    """codec_us_per_message: encode plus decode of the vehicle link's three messages, per
+    message, for each codec of :func:`codec_candidates` (None for one not there yet)."""
+    out: dict[str, Any] = {}
+    for name, (encode, decode) in codec_candidates().items():
+        frames = encode()
+        decoded = decode(frames)
+        if not decoded or len(decoded) != 3:  # type: ignore[arg-type]
+            raise RuntimeError(f"the {name} codec did not decode its own three frames")
+        samples = _samples_s(lambda e=encode, d=decode: d(e()), repeats)  # type: ignore[misc]
+        per = [s / 3.0 for s in samples]
+        key = "codec_us_per_message" if name == "pymavlink" else f"codec_us_per_message_{name}"
+        out.update(timing(key, per))
+    out.setdefault("codec_us_per_message_compiled", None)  # not merged yet: issue 16
+    return out
+
+
+def _first_output_s(argv: list[str], env: dict[str, str]) -> float:
+    """Wall time from start to the first line a process writes (stdout or stderr); then it
+    is stopped."""
+    import subprocess
+
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env)
+    try:
+        line = proc.stdout.readline() if proc.stdout is not None else b""
+        took = time.perf_counter() - t0
+        if not line:
+            raise RuntimeError(f"{' '.join(argv)} printed nothing")
+        return took
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def bench_startup(*, repeats: int = 7) -> dict[str, Any]:
+    """cold_first_output_s: a first `auv-ground reproduce --scenario 2 --methods aftfontsmc
+    --duration 10` with an empty numba cache, to its first line (the compile notice); help_s:
+    `auv-ground --help`; each beside the floor, the interpreter's bare start (`python -c pass`),
+    medians of interleaved runs."""
     import os
     import subprocess
     import sys
     import tempfile
 
-    from auv_core.link.endpoint import Endpoint
-    from ground_tools.echo import drive
-    from ground_tools.run import RunSpec, run_processes, same_core
+    from ground_tools.run import exe
 
-    # The echo runs pinned to one core exactly as `auv-ground run` pins the lockstep pair.
-    ep = Endpoint.listen(("127.0.0.1", 0), sysid=1, compid=200)
-    pin = same_core()
-    cpus = os.sched_getaffinity(0) if hasattr(os, "sched_getaffinity") else None
-    if cpus is not None:
-        os.sched_setaffinity(0, {min(cpus)})
-    echo = subprocess.Popen(
-        [sys.executable, "-m", "ground_tools.echo", "--connect",
-         f"127.0.0.1:{ep.local_address[1]}", "--cycles", str(cycles)],
-        preexec_fn=pin,
-    )  # fmt: skip
-    times = drive(ep, cycles)
-    echo.wait(timeout=30)
-    ep.close()
-    if cpus is not None:
-        os.sched_setaffinity(0, cpus)
-    echo_us = float(np.mean(times) * 1e6)
-
-    with tempfile.TemporaryDirectory() as tmp:
-        lock = run_processes(RunSpec(2, 1, "aftfontsmc", lockstep_s, realtime=False), Path(tmp),
-                             quiet=True)  # fmt: skip
-    with tempfile.TemporaryDirectory() as tmp:
-        real = run_processes(RunSpec(2, 1, "aftfontsmc", realtime_s, realtime=True), Path(tmp),
-                             quiet=True)  # fmt: skip
-    cycle = float(lock["lockstep_cycle_us"])
+    ground = exe("auv-ground")
+    cold, helps, bare = [], [], []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-c", "pass"], check=True)
+        bare.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        subprocess.run([ground, "--help"], check=True, stdout=subprocess.DEVNULL)
+        helps.append(time.perf_counter() - t0)
+    for _ in range(max(1, repeats // 2)):
+        with tempfile.TemporaryDirectory() as cache:
+            env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+            cold.append(_first_output_s([ground, "reproduce", "--scenario", "2", "--methods",
+                                         "aftfontsmc", "--duration", "10"], env))  # fmt: skip
     return {
-        "mavlink_echo_cycle_us": echo_us,
-        "lockstep_cycle_us": cycle,
-        "lockstep_vs_echo_ratio": cycle / echo_us,
-        "lockstep_realtime_factor": 0.01 / (cycle * 1e-6),
-        "realtime_latency_ms_p50": real["latency_ms_p50"],
-        "realtime_latency_ms_p99": real["latency_ms_p99"],
-        "realtime_period_jitter_ms_p99": real["period_jitter_ms_p99"],
+        **timing("help_s", helps, 1.0),
+        **timing("python_start_s", bare, 1.0),
+        **timing("cold_first_output_s", cold, 1.0),
     }
+
+
+#: Figure -> the floor measured in the same run, printed beside it.
+FLOORS = {
+    "lockstep_cycle_us": "udp_pingpong_us",
+    "mavlink_echo_cycle_us": "udp_pingpong_us",
+    "closed_loop_realtime_factor": "closed_loop_realtime_factor_step_by_step",
+    "help_s": "python_start_s",
+    "cold_first_output_s": "python_start_s",
+    "plant_step_us": "plant_kernel_step_us",
+}
 
 
 def bench_sweep(*, points: int = 8, rounds: int = 2, duration_s: float = 500.0) -> dict[str, Any]:

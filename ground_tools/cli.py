@@ -10,8 +10,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-from auv_core.vehicle import ParameterError
-
 DESCRIPTION = """\
 Ground tools for the AUV2000 controller stack.
 
@@ -25,6 +23,11 @@ statistics (sweep, locally or on a Dask cluster), a common tuning search for eve
 
 Exit codes: 0 done, 1 the vehicle refused or did not answer (or a run failed), 2 bad input.
 """
+
+
+#: The commands that run the compiled kernels in this process (a line first if still cold).
+COMPILING = frozenset(("reproduce", "sweep", "tune", "bench", "run", "demo", "fixed-time",
+                       "manoeuvre"))  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,6 +63,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command in COMPILING:
+        from ground_tools.warmup import notice_if_cold
+
+        notice_if_cold()
+    # Imported once a command runs: --help stays clear of numpy, numba and scipy.
+    from auv_core.vehicle import ParameterError
+
     try:
         return int(args.func(args))
     except (ParameterError, ValueError, OSError) as exc:

@@ -33,8 +33,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 UNSETTLED_PENALTY = 10.0
 FAILED_MAE = 100.0  # x 10^-2: a failed run scores as a 1 m / 1 rad mean error
 
@@ -115,6 +113,8 @@ def space(method: str) -> tuple[Knob, ...]:
 
 def objective(records: list[dict[str, Any]]) -> dict[str, float]:
     """The tuning objective of a set of runs (module docstring) and its parts."""
+    import numpy as np  # here, not at the top: `auv-ground --help` registers this module
+
     if not records:
         raise ValueError("no runs to score")
     maes, unsettled, strokes = [], 0, []

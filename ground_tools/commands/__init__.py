@@ -26,6 +26,9 @@ RERUN_HELP = (
     "telemetry to rerun: off, save:PATH.rrd, connect:URL, spawn, or serve\n"
     "(127.0.0.1 only); one subtree per run, so the viewer overlays them"
 )
+#: The names of vehicle_sim.disturbances.NAMES, sorted, written out so that --help need not
+#: import the compiled kernels (tests/test_bench_stats.py holds the two together).
+DISTURBANCES = ("eq57", "eq58", "none", "scenario1", "scenario2")
 SIGNING_HELP = (
     "sign what is sent with MAVLink 2 signing: FILE holds the controller's\n"
     "32-byte key (auv-controller --signing-key); needed for writes when the\n"

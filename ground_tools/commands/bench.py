@@ -11,8 +11,9 @@ def register(sub: Any) -> None:
     bench = sub.add_parser(
         "bench",
         help="time the hot paths and print the figures (plant step, real-time factor)",
-        description="Time the plant step and an open-loop 1000 s run; print medians and write "
-        "them as JSON. Figures only: nothing is asserted.",
+        description="Time the hot paths and print each figure as a median with its mean, p90 "
+        "and p99 (KEY_mean, KEY_p90, KEY_p99), beside the floor measured in the same run; "
+        "write them as JSON. Figures only: nothing is asserted.",
     )
     bench.add_argument("--json", type=Path, metavar="FILE", help="also write the figures here")
     bench.add_argument(
@@ -20,9 +21,9 @@ def register(sub: Any) -> None:
     )
     bench.add_argument("--only", nargs="+", metavar="GROUP",
                        help="run only these groups: plant fractional mission_path closed_loop\n"
-                       "telemetry transport sweep, and soak (only when named: a 3-hour\n"
-                       "simulated lockstep run of the processes with both logs on, memory\n"
-                       "and cycle rate at its start and end)")  # fmt: skip
+                       "codec startup telemetry transport sweep, and soak (only when named:\n"
+                       "a 3-hour simulated lockstep run of the processes with both logs on,\n"
+                       "memory and cycle rate at its start and end)")  # fmt: skip
     bench.add_argument(
         "--soak-duration",
         type=float,

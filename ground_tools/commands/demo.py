@@ -6,10 +6,13 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+#: ground_tools.demo.DEFAULT_MISSION, here so that --help need not import the demo and its
+#: numpy and scipy (tests/test_bench_stats.py holds the two together).
+DEFAULT_MISSION = Path(__file__).resolve().parents[2] / "missions" / "scenario2.toml"
+
 
 def register(sub: Any) -> None:
     from controller_service.gains import METHODS
-    from ground_tools.demo import DEFAULT_MISSION
 
     dm = sub.add_parser(
         "demo",

@@ -7,8 +7,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from auv_core.vehicle import load_vehicle_params
-from vehicle_sim.disturbances import NAMES, make_disturbance
+from ground_tools.commands import DISTURBANCES
 
 
 def register(sub: Any) -> None:
@@ -27,7 +26,7 @@ def register(sub: Any) -> None:
     man.add_argument(
         "--disturbance",
         default="none",
-        choices=sorted(NAMES),
+        choices=DISTURBANCES,
         help="ocean disturbance (default none)",
     )
     man.add_argument("--seed", type=int, default=0, help="seed of the random disturbance term")
@@ -35,7 +34,9 @@ def register(sub: Any) -> None:
 
 
 def _cmd_manoeuvre(args: argparse.Namespace) -> int:
+    from auv_core.vehicle import load_vehicle_params
     from ground_tools.manoeuvre import print_trials
+    from vehicle_sim.disturbances import make_disturbance
 
     params = load_vehicle_params(args.vehicle)
     dist = make_disturbance(args.disturbance, seed=args.seed)

@@ -7,9 +7,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from auv_core.vehicle import load_vehicle_params
-from ground_tools.commands import RERUN_HELP
-from vehicle_sim.disturbances import NAMES
+from ground_tools.commands import DISTURBANCES, RERUN_HELP
 
 
 def register(sub: Any) -> None:
@@ -39,7 +37,7 @@ def register(sub: Any) -> None:
     )
     rep.add_argument(
         "--disturbance",
-        choices=sorted(NAMES),
+        choices=DISTURBANCES,
         help="override the scenario's disturbance (default: eq. 57 or 58)",
     )
     rep.add_argument("--out", type=Path, metavar="DIR", help="save each run's time series (NPZ)")
@@ -83,6 +81,7 @@ def register(sub: Any) -> None:
 
 
 def _cmd_reproduce(args: argparse.Namespace) -> int:
+    from auv_core.vehicle import load_vehicle_params
     from controller_service.gains import load_gains
     from controller_service.nominal import load_nominal_model
     from ground_tools.studies import reproduce
