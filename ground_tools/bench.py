@@ -457,28 +457,13 @@ def bench_transport(
     }
 
 
-def codec_candidates() -> dict[str, tuple[Callable[[], bytes], Callable[[bytes], object]]]:
-    """The codecs of the vehicle link to time, by name: (encode one cycle's three frames, decode
-    them). pymavlink now; the hook for the compiled codec (auv_core/link/fastcodec.py, issue
-    16) is the entry it adds here beside it, with the same two callables."""
-    from pymavlink.dialects.v20 import common as mavlink
+def codec_candidates() -> dict[str, tuple[Callable[[], list[bytes]], Callable[[bytes], int]]]:
+    """The codecs of the vehicle link to time, by name: (encode one cycle's three frames,
+    decode bytes to a message count). pymavlink now; the hook for the compiled codec
+    (auv_core/link/fastcodec.py, issue 16) is the entry it adds here beside it, the same pair."""
+    from auv_core.link.codec_timing import pymavlink_cycle
 
-    from auv_core.link.codec import CommandSample, StateSample, encode_command, encode_state
-
-    out_mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    in_mav = mavlink.MAVLink(None)
-    eta, nu = np.array([1.0, 2.0, 3.0, 0.1, 0.05, 0.3]), np.array([1.2, 0.1, 0.0, 0.0, 0.0, 0.01])
-    command = np.array([0.5, 0.1, -0.2, 0.3])
-
-    def encode() -> bytes:
-        att, pos = encode_state(StateSample(10, eta, nu))
-        cmd = encode_command(CommandSample(10_000, command, True, True))
-        return bytes(att.pack(out_mav)) + bytes(pos.pack(out_mav)) + bytes(cmd.pack(out_mav))
-
-    def decode(frames: bytes) -> object:
-        return in_mav.parse_buffer(frames)
-
-    return {"pymavlink": (encode, decode)}
+    return {"pymavlink": pymavlink_cycle()}
 
 
 def bench_codec(*, repeats: int = 5000) -> dict[str, Any]:
@@ -486,12 +471,13 @@ def bench_codec(*, repeats: int = 5000) -> dict[str, Any]:
     message, for each codec of :func:`codec_candidates` (None for one not there yet)."""
     out: dict[str, Any] = {}
     for name, (encode, decode) in codec_candidates().items():
-        frames = encode()
-        decoded = decode(frames)
-        if not decoded or len(decoded) != 3:  # type: ignore[arg-type]
+        if decode(b"".join(encode())) != 3:
             raise RuntimeError(f"the {name} codec did not decode its own three frames")
-        samples = _samples_s(lambda e=encode, d=decode: d(e()), repeats)  # type: ignore[misc]
-        per = [s / 3.0 for s in samples]
+
+        def cycle(e: Callable[[], list[bytes]] = encode, d: Callable[[bytes], int] = decode) -> int:
+            return d(b"".join(e()))
+
+        per = [s / 3.0 for s in _samples_s(cycle, repeats)]
         key = "codec_us_per_message" if name == "pymavlink" else f"codec_us_per_message_{name}"
         out.update(timing(key, per))
     out.setdefault("codec_us_per_message_compiled", None)  # not merged yet: issue 16

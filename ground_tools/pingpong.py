@@ -18,18 +18,10 @@ HOST = "127.0.0.1"
 
 def lockstep_sizes() -> tuple[int, int, int]:
     """Framed MAVLink 2 sizes (bytes) of ATTITUDE, LOCAL_POSITION_NED, HIL_ACTUATOR_CONTROLS
-    as the vehicle link sends them (pymavlink's frames of the project's messages)."""
-    import numpy as np
-    from pymavlink.dialects.v20 import common as mavlink
+    as the vehicle link sends them."""
+    from auv_core.link.codec_timing import cycle_sizes
 
-    from auv_core.link.codec import CommandSample, StateSample, encode_command, encode_state
-
-    mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
-    mav.robust_parsing = True
-    eta, nu = np.array([1.0, 2.0, 3.0, 0.1, 0.05, 0.3]), np.array([1.2, 0.1, 0.0, 0.0, 0.0, 0.01])
-    att, pos = encode_state(StateSample(10, eta, nu))
-    cmd = encode_command(CommandSample(10_000, np.array([0.5, 0.1, -0.2, 0.3]), True, True))
-    return len(att.pack(mav)), len(pos.pack(mav)), len(cmd.pack(mav))
+    return cycle_sizes()
 
 
 def serve(port: int, reply_size: int, cycles: int) -> None:
