@@ -14,6 +14,7 @@ import socket
 import time
 
 HOST = "127.0.0.1"
+HELLO = b"hello"
 
 
 def lockstep_sizes() -> tuple[int, int, int]:
@@ -25,20 +26,30 @@ def lockstep_sizes() -> tuple[int, int, int]:
 
 
 def serve(port: int, reply_size: int, cycles: int) -> None:
-    """The peer: for each of ``cycles`` cycles, take two datagrams and answer one."""
+    """The peer: say hello until the first state arrives, then for each of ``cycles`` cycles
+    take two datagrams and answer one."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.connect((HOST, port))
-    sock.send(b"hello")
+    sock.settimeout(0.2)
+    first = None
+    while first is None:  # a hello sent before the driver listens is lost: say it again
+        try:
+            sock.send(HELLO)
+            first = sock.recv(2048)
+        except (TimeoutError, ConnectionRefusedError):
+            continue
+    sock.settimeout(None)
     reply = bytes(reply_size)
-    for _ in range(cycles):
-        sock.recv(2048)
+    for k in range(cycles):
+        if k > 0:
+            sock.recv(2048)
         sock.recv(2048)
         sock.send(reply)
     sock.close()
 
 
 def drive(sock: socket.socket, sizes: tuple[int, int, int], cycles: int) -> list[float]:
-    """The simulator's side on a bound socket whose peer said hello: the cycles' times (s)."""
+    """The simulator's side on a bound socket, with a timeout: the cycles' times (s)."""
     _, peer = sock.recvfrom(64)
     sock.connect(peer)
     att, pos = bytes(sizes[0]), bytes(sizes[1])
@@ -47,7 +58,8 @@ def drive(sock: socket.socket, sizes: tuple[int, int, int], cycles: int) -> list
         t0 = time.perf_counter()
         sock.send(att)
         sock.send(pos)
-        sock.recv(2048)
+        while len(sock.recv(2048)) != sizes[2]:  # a late hello is not the reply
+            pass
         times.append(time.perf_counter() - t0)
     return times
 
