@@ -45,6 +45,21 @@ def ssa(angle: float | FloatArray) -> float | FloatArray:
     return wrapped
 
 
+def quaternions(angles: FloatArray) -> FloatArray:
+    """(n, 4) unit quaternions x, y, z, w of ZYX Euler angles ``angles`` (n, 3): phi, theta,
+    psi (rad) (Fossen eq. 2.69; the rotation R_nb from body to NED)."""
+    h = 0.5 * np.asarray(angles, dtype=np.float64).reshape(-1, 3)
+    cr, sr = np.cos(h[:, 0]), np.sin(h[:, 0])
+    cp, sp = np.cos(h[:, 1]), np.sin(h[:, 1])
+    cy, sy = np.cos(h[:, 2]), np.sin(h[:, 2])
+    return np.column_stack([
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    ])  # fmt: skip
+
+
 @numba.njit(cache=True, nogil=True, error_model="numpy")
 def rotation_nb_into(phi: float, theta: float, psi: float, out: FloatArray) -> None:
     """J_1(eta) = R_nb into ``out`` (3, 3): body to NED (paper eq. 16, Fossen eq. 2.18).

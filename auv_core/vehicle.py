@@ -154,6 +154,40 @@ class Operating:
 
 
 @dataclass(frozen=True)
+class Water:
+    """The water the vehicle is in: density, the pressure at its surface, its temperature."""
+
+    density_kg_m3: float = num(POS)
+    surface_pressure_Pa: float = num(NONNEG)
+    temperature_C: float = num(ANY)
+
+
+@dataclass(frozen=True)
+class DepthSensor:
+    """A pressure sensor at the body origin (vehicle_sim/depth_sensor.py)."""
+
+    resolution_Pa: float = num(POS)
+    noise_std_Pa: float = num(NONNEG)
+    rate_hz: float = num(POS)
+
+
+@dataclass(frozen=True)
+class Battery:
+    """The pack and what draws from it (vehicle_sim/battery.py)."""
+
+    capacity_Wh: float = num(POS)
+    cells: float = num(POS)
+    cell_full_V: float = num(POS)
+    cell_empty_V: float = num(POS)
+    internal_resistance_ohm: float = num(NONNEG)
+    hotel_load_W: float = num(NONNEG)
+    propulsive_efficiency: float = num(POS)
+    propeller_diameter_m: float = num(POS)
+    actuator_efficiency: float = num(POS)
+    rudder_hinge_arm_m: float = num(NONNEG)
+
+
+@dataclass(frozen=True)
 class VehicleParams:
     """All numbers of one vehicle. Build with :func:`load_vehicle_params`."""
 
@@ -169,6 +203,9 @@ class VehicleParams:
     pitch_shifter: PitchShifter
     roll_masses: RollMasses
     operating: Operating
+    water: Water
+    depth_sensor: DepthSensor
+    battery: Battery
     source: str = "<memory>"
 
     @cached_property
@@ -215,6 +252,9 @@ _SECTIONS: dict[str, tuple[tuple[str, ...], type]] = {
     "pitch_shifter": (("pitch_shifter",), PitchShifter),
     "roll_masses": (("roll_masses",), RollMasses),
     "operating": (("operating",), Operating),
+    "water": (("water",), Water),
+    "depth_sensor": (("depth_sensor",), DepthSensor),
+    "battery": (("battery",), Battery),
 }
 
 
@@ -305,3 +345,11 @@ def check_physics(p: VehicleParams, src: str) -> None:
                              "operating.max_speed_m_s")  # fmt: skip
     if op.max_climb_rad >= math.pi / 2:
         raise ParameterError(f"{src}: operating.max_climb_rad must be below pi/2")
+    bat = p.battery
+    if bat.cell_empty_V >= bat.cell_full_V:
+        raise ParameterError(f"{src}: battery.cell_empty_V must be below battery.cell_full_V")
+    if bat.cells != round(bat.cells):
+        raise ParameterError(f"{src}: battery.cells must be a whole number")
+    for key in ("propulsive_efficiency", "actuator_efficiency"):
+        if getattr(bat, key) > 1.0:
+            raise ParameterError(f"{src}: battery.{key} must be at most 1")

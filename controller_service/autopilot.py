@@ -293,6 +293,12 @@ class Autopilot:
         """The plan being followed: ``plan``, or one from the current item with a transit."""
         return self._run
 
+    @property
+    def armable(self) -> bool:
+        """Arming would be accepted now: there is a path to follow (SYS_STATUS's pre-arm
+        check)."""
+        return self._mission_ready() is None
+
     def _mission_ready(self) -> str | None:
         """None if MISSION mode has something to follow, else why not."""
         if self.scenario is not None:

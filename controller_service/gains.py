@@ -806,6 +806,30 @@ class Remus:
 
 
 @dataclass(frozen=True)
+class Battery:
+    """The low-battery failsafe (controller_service/failsafe.py): the remaining energy, as a
+    share of the pack's, below which the vehicle returns to launch, and then surfaces."""
+
+    low_fraction: float = num(
+        POS,
+        key="LOW_THR",
+        hi=_HI_FRACTION,
+        text="return to launch below this remaining share",
+        default=0.2,
+        note="20 %: at the 1.5 m/s cap the 400 Wh pack's last 20 % (48 min) brings it back "
+        "from 4 km",
+    )
+    critical_fraction: float = num(
+        POS,
+        key="CRIT_THR",
+        hi=_HI_FRACTION,
+        text="surface below this remaining share",
+        default=0.1,
+        note="10 %: PX4's BAT_CRIT_THR is 7 %; at the surface it can be recovered",
+    )
+
+
+@dataclass(frozen=True)
 class Gains:
     kinematic: Kinematic
     fontsm: Fontsm
@@ -817,6 +841,7 @@ class Gains:
     method2: Method2
     method3: Method3
     remus: Remus
+    battery: Battery
     source: str = "<memory>"
 
 
@@ -831,6 +856,7 @@ SECTIONS: dict[str, type] = {
     "method2": Method2,
     "method3": Method3,
     "remus": Remus,
+    "battery": Battery,
 }
 
 
@@ -922,6 +948,12 @@ def _cross_checks(gains: Gains, source: str) -> None:
     f = gains.fontsm
     if not 0.0 < f.alpha < 1.0:
         raise _cross_check(source, f"{{0}} = {f.alpha} must be in (0, 1)", ("fontsm", "alpha"))
+    b = gains.battery
+    if b.critical_fraction >= b.low_fraction:
+        raise _cross_check(
+            source, "{0} must be below {1}", ("battery", "critical_fraction"),
+            ("battery", "low_fraction"),
+        )  # fmt: skip
     g = gains.guidance
     if g.u_min_m_s > g.u_max_m_s:
         raise _cross_check(

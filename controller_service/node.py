@@ -49,6 +49,12 @@ The node keeps the loop, its sockets and pacing, the vehicle exchange and the ro
 routes to lives beside it: commands in controller_service/commands.py, PARAM_SET in
 param_apply.py, the messages and their streams in streams.py, the stored mission in
 mission_store.py, the flight log in flight_log.py.
+
+The simulator's instruments (SCALED_PRESSURE, BATTERY_STATUS from its ids) are decoded once and
+kept as the latest reading (streams.Instruments), which the ground streams relay with the
+controller's ids. Each battery report goes through the low-battery failsafe
+(controller_service/failsafe.py): below BAT_LOW_THR the autopilot returns to launch, below
+BAT_CRIT_THR it surfaces, each said once (STATUSTEXT, critical severity).
 """
 
 from __future__ import annotations
@@ -58,7 +64,7 @@ import signal
 import sys
 import time
 from collections import Counter, OrderedDict
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -70,6 +76,8 @@ from auv_core.link.access import RateLimit, addressed_to, is_write
 from auv_core.link.codec import (
     CommandSample,
     StateSample,
+    decode_battery,
+    decode_pressure,
     decode_state,
     encode_command,
     mission_item_reached,
@@ -101,12 +109,14 @@ from auv_core.trajectories import Reference
 from controller_service.autopilot import Autopilot
 from controller_service.commands import command_result
 from controller_service.controller import N_OUT, OUTPUT
+from controller_service.failsafe import BatteryFailsafe, FailsafeAction, ReturnToLaunch
 from controller_service.flight_log import open_flight_log, send_block
 from controller_service.mission_store import MissionStore, progress_of, upload_refusal
 from controller_service.param_apply import LiveGains, limits_of
 from controller_service.streams import (
     HOME_POSITION_ID,
     MISSION_CURRENT_ID,
+    Instruments,
     Streams,
     build_message,
     heartbeat_of,
@@ -195,6 +205,8 @@ class ControllerNode:
         self.param_server = ParamServer(self.live_gains.params, self.live_gains.apply,
                                         sysid=cfg.sysid, compid=COMPID)  # fmt: skip
         self.streams = Streams()
+        self.instruments = Instruments()  # the simulator's latest readings
+        self.failsafe = BatteryFailsafe()
         self._latest: StateSample | None = None
         self._eta_d: FloatArray | None = None  # the reference of the latest state, if followed
         self._deferred: tuple[float, int, Any] | None = None  # (due wall time, t_ms, answer)
@@ -414,7 +426,7 @@ class ControllerNode:
         """A telemetry message built now (None when it needs a state not yet received)."""
         return build_message(msg_id, autopilot=self.autopilot, home=self.cfg.home,
                              watchdog=self.watchdog, latest=self._latest,
-                             eta_d=self._eta_d)  # fmt: skip
+                             eta_d=self._eta_d, instruments=self.instruments)  # fmt: skip
 
     def _telemetry(self, now: float) -> None:
         if not self.ground.peers:
@@ -443,13 +455,19 @@ class ControllerNode:
         if kind == "HEARTBEAT":
             self._simulator_hello(int(msg.custom_mode))
             return
-        if kind not in ("ATTITUDE", "LOCAL_POSITION_NED"):
+        if kind not in ("ATTITUDE", "LOCAL_POSITION_NED", "SCALED_PRESSURE", "BATTERY_STATUS"):
             return
         ids = (msg.get_srcSystem(), msg.get_srcComponent())
         if self._sim_ids is None:
             self._sim_ids = ids
         elif ids != self._sim_ids:
             self.foreign_states += 1
+            return
+        if kind == "SCALED_PRESSURE":
+            self.instruments.pressure = decode_pressure(msg)
+            return
+        if kind == "BATTERY_STATUS":
+            self._battery(msg)
             return
         if self.watchdog.heard(time.monotonic()):
             self.say("vehicle link back")
@@ -462,6 +480,32 @@ class ControllerNode:
         for old in [k for k in self._pending if k < t_ms]:
             del self._pending[old]  # halves of states that will never complete
         self._state(t_ms, decode_state(slot["ATTITUDE"], slot["LOCAL_POSITION_NED"]))
+
+    def _battery(self, msg: Any) -> None:
+        """A battery report: kept with its charge state, and judged by the failsafe."""
+        reading = decode_battery(msg)
+        levels = self.controller.gains.battery
+        state, due = self.failsafe.judge(reading.remaining, low=levels.low_fraction,
+                                         critical=levels.critical_fraction)  # fmt: skip
+        self.instruments.battery = replace(reading, charge_state=state)
+        for action in due:
+            self._failsafe(action)
+
+    def _failsafe(self, action: FailsafeAction) -> None:
+        """Carry out a failsafe action through the autopilot, and say so (once: the failsafe
+        latches)."""
+        rtl = isinstance(action, ReturnToLaunch)
+        # Autopilot.return_to_launch and .surface are helper A's (branch i15-modes); until that
+        # merge this build has neither and only reports.
+        act = getattr(self.autopilot, "return_to_launch" if rtl else "surface", None)
+        result = None if act is None else act(action.why)
+        what = "returning to launch" if rtl else "surfacing"
+        if result is None:
+            self.say(f"{action.why}: {what} not available in this build", severity=2)
+        else:
+            done = "" if result == ACCEPTED else f" refused (MAV_RESULT {result})"
+            self.say(f"{action.why}: {what}{done}", severity=2)
+        self._events()
 
     def _simulator_hello(self, session: int) -> None:
         """The simulator's HEARTBEAT: a new session number is a new simulator session."""
@@ -498,6 +542,8 @@ class ControllerNode:
         self._sim_session = None  # the new one's HEARTBEAT tells its number (no second reset)
         self.controller.reset()
         self.autopilot.new_session()
+        self.failsafe.reset()
+        self.instruments = Instruments()
         self.say(f"new simulator session ({why}): control law reset", severity=4)
         self._events()
 
@@ -533,6 +579,7 @@ class ControllerNode:
                     self.say(f"control law failed at t = {t_ms / 1000:.2f} s: {exc}; safe "
                              "output", severity=2)  # fmt: skip
         command = row[OUTPUT["command"]].copy()
+        self.instruments.throttle = float(command[0])
         answer = encode_command(
             CommandSample(us_of_ms(t_ms), command, self.armed and finite, self.cfg.lockstep)
         )

@@ -76,6 +76,7 @@ SECTION_PREFIX = {
     "method2": "M2",
     "method3": "M3",
     "remus": "RMS",
+    "battery": "BAT",
 }
 ETA_DOF = ("X", "Y", "Z", "PHI", "THETA", "PSI")
 NU_DOF = ("U", "V", "W", "P", "Q", "R")

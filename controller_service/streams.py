@@ -5,27 +5,47 @@ vehicle link's watchdog and the latest state with its reference; one that needs 
 received is not built (None). The streams run on wall-clock rates (DEFAULT_RATES), each settable
 with SET_MESSAGE_INTERVAL; REQUEST_MESSAGE sends any of ONE_SHOT once
 (controller_service/commands.py).
+
+What a submarine's ground station shows: attitude wrapped into (-pi, pi] (ATTITUDE,
+ATTITUDE_QUATERNION), EXTENDED_SYS_STATE (codec.landed_state), VFR_HUD, ALTITUDE, and the
+simulator's depth sensor and battery (SCALED_PRESSURE, BATTERY_STATUS: relayed from the vehicle
+link, the latest reading rebuilt with the controller's ids at the ground's rate). SYS_STATUS
+tells the truth (:func:`health`): what the vehicle has is present; the estimates are healthy
+while states flow, the depth sensor and the battery while they report, and the pre-arm check
+exactly when arming would be accepted.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from auv_core.kinematics import FloatArray
 from auv_core.link.codec import (
+    CHARGE_CRITICAL,
+    BatterySample,
+    PressureSample,
     StateSample,
+    altitude,
+    attitude,
+    attitude_quaternion,
     autopilot_version,
+    encode_battery,
+    encode_pressure,
     encode_state,
+    extended_sys_state,
     global_position_int,
     heartbeat,
     home_position,
+    landed_state,
     mission_current,
     nav_controller_output,
     sys_status,
+    vfr_hud,
 )
 from auv_core.link.endpoint import Watchdog
 from auv_core.mission.planner import Home
@@ -35,6 +55,8 @@ MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 HEARTBEAT_ID, SYS_STATUS_ID, ATTITUDE_ID, LOCAL_POSITION_NED_ID = 0, 1, 30, 32
 GLOBAL_POSITION_INT_ID, MISSION_CURRENT_ID, NAV_CONTROLLER_OUTPUT_ID = 33, 42, 62
 AUTOPILOT_VERSION_ID, HOME_POSITION_ID = 148, 242
+SCALED_PRESSURE_ID, ATTITUDE_QUATERNION_ID, VFR_HUD_ID, ALTITUDE_ID = 29, 31, 74, 141
+BATTERY_STATUS_ID, EXTENDED_SYS_STATE_ID = 147, 245
 #: Telemetry streams and their default rates (Hz of wall time).
 DEFAULT_RATES = {
     ATTITUDE_ID: 10.0,
@@ -44,9 +66,50 @@ DEFAULT_RATES = {
     MISSION_CURRENT_ID: 1.0,
     NAV_CONTROLLER_OUTPUT_ID: 2.0,
     HOME_POSITION_ID: 0.2,
+    ATTITUDE_QUATERNION_ID: 10.0,
+    EXTENDED_SYS_STATE_ID: 1.0,
+    VFR_HUD_ID: 4.0,
+    ALTITUDE_ID: 2.0,
+    SCALED_PRESSURE_ID: 2.0,
+    BATTERY_STATUS_ID: 1.0,
 }
 #: What REQUEST_MESSAGE may ask for.
 ONE_SHOT = frozenset({HEARTBEAT_ID, AUTOPILOT_VERSION_ID, *DEFAULT_RATES})
+
+
+@dataclass
+class Instruments:
+    """What the simulator's instruments said last, and the thrust command sent last (-1..1).
+
+    The battery carries the charge state the controller judged (controller_service/failsafe.py).
+    """
+
+    pressure: PressureSample | None = None
+    battery: BatterySample | None = None
+    throttle: float = 0.0
+
+
+#: What the vehicle always has (codec.SENSORS); the global position once a home is set, which
+#: the controller's is from the start (--home or the default).
+PRESENT = frozenset(
+    {"gyro", "accel", "heading", "depth", "estimate", "control", "battery", "global_position",
+     "prearm"}
+)  # fmt: skip
+
+
+def health(*, autopilot: Autopilot, flowing: bool, instruments: Instruments) -> frozenset[str]:
+    """The healthy parts of PRESENT: the IMU, the estimate, the loops and the global position
+    while states flow; the depth sensor and the battery while they report too (a battery at
+    a critical charge is not healthy); the pre-arm check when arming would be accepted."""
+    ok = {"prearm"} if autopilot.armable else set()
+    if flowing:
+        ok |= {"gyro", "accel", "heading", "estimate", "control", "global_position"}
+        if instruments.pressure is not None:
+            ok.add("depth")
+        b = instruments.battery
+        if b is not None and b.charge_state < CHARGE_CRITICAL:
+            ok.add("battery")
+    return frozenset(ok)
 
 
 def heartbeat_of(autopilot: Autopilot) -> Any:
@@ -64,11 +127,14 @@ def build_message(
     watchdog: Watchdog,
     latest: StateSample | None,
     eta_d: FloatArray | None,
+    instruments: Instruments | None = None,
 ) -> Any:
     """A telemetry message built now (None when it needs a state not yet received).
 
-    ``latest`` is the latest finite state, ``eta_d`` (6,) its reference if it was followed.
+    ``latest`` is the latest finite state, ``eta_d`` (6,) its reference if it was followed,
+    ``instruments`` what the simulator's instruments said last.
     """
+    inst = instruments if instruments is not None else Instruments()
     ap = autopilot
     if msg_id == HEARTBEAT_ID:
         return heartbeat_of(ap)
@@ -80,11 +146,27 @@ def build_message(
         # total: UINT16_MAX says "no mission" (0 would mean "not supported").
         return mission_current(ap.current, ap.n_items or 65535, ap.mission_state)
     if msg_id == SYS_STATUS_ID:
-        return sys_status(healthy=watchdog.last_heard is not None
-                          and not watchdog.lost)  # fmt: skip
+        flowing = watchdog.last_heard is not None and not watchdog.lost
+        ok = health(autopilot=ap, flowing=flowing, instruments=inst)
+        return sys_status(healthy=ok, present=PRESENT, battery=inst.battery)
+    if msg_id == EXTENDED_SYS_STATE_ID:
+        depth = None if latest is None else float(latest.eta[2])
+        return extended_sys_state(landed_state(depth, armed=ap.armed))
+    if msg_id == SCALED_PRESSURE_ID:
+        return None if inst.pressure is None else encode_pressure(inst.pressure)
+    if msg_id == BATTERY_STATUS_ID:
+        return None if inst.battery is None else encode_battery(inst.battery)
     s = latest
     if s is None:
         return None
+    if msg_id == ATTITUDE_ID:
+        return attitude(s)
+    if msg_id == ATTITUDE_QUATERNION_ID:
+        return attitude_quaternion(s)
+    if msg_id == VFR_HUD_ID:
+        return vfr_hud(s, throttle=inst.throttle, home_alt_m=home.alt_m)
+    if msg_id == ALTITUDE_ID:
+        return altitude(s, home_alt_m=home.alt_m)
     if msg_id == NAV_CONTROLLER_OUTPUT_ID:
         if eta_d is None:
             return None
@@ -95,8 +177,7 @@ def build_message(
     if msg_id == GLOBAL_POSITION_INT_ID:
         lat, lon = home.global_of(float(s.eta[0]), float(s.eta[1]))
         return global_position_int(s, lat, lon, home.alt_m)
-    att, pos = encode_state(s)
-    return att if msg_id == ATTITUDE_ID else pos
+    return encode_state(s)[1]  # LOCAL_POSITION_NED
 
 
 class Streams:

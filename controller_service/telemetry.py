@@ -47,7 +47,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from auv_core.kinematics import FloatArray
+from auv_core.kinematics import FloatArray, quaternions
 from controller_service.controller import OUTPUT
 
 TIMELINE = "sim_time"
@@ -181,20 +181,6 @@ def make_tap(
         return NullTap()
     return RerunTap(kind, arg, runs=runs, limits=limits or {}, recording_id=recording_id,
                     log=log, hz=hz)  # fmt: skip
-
-
-def _quaternions(eta: FloatArray) -> FloatArray:
-    """(n, 4) quaternions x, y, z, w of the ZYX Euler angles eta[:, 3:6] (Fossen eq. 2.69)."""
-    h = 0.5 * eta[:, 3:6]
-    cr, sr = np.cos(h[:, 0]), np.sin(h[:, 0])
-    cp, sp = np.cos(h[:, 1]), np.sin(h[:, 1])
-    cy, sy = np.cos(h[:, 2]), np.sin(h[:, 2])
-    return np.column_stack([
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    ])  # fmt: skip
 
 
 def wrapped_errors(eta: FloatArray, eta_d: FloatArray) -> FloatArray:
@@ -337,7 +323,7 @@ class RerunTap:
         idx = [rr.TimeColumn(TIMELINE, duration=np.asarray(t, dtype=np.float64))]
         send = rec.send_columns
         send(f"/{run}/world/vehicle", indexes=idx, columns=rr.Transform3D.columns(
-            translation=eta[:, 0:3], quaternion=_quaternions(eta)))  # fmt: skip
+            translation=eta[:, 0:3], quaternion=quaternions(eta[:, 3:6])))  # fmt: skip
         # The travelled path: this block's strip, joined to the end of the previous one.
         prev = self._last.get(run)
         strip = eta[:, 0:3] if prev is None else np.vstack([prev, eta[:, 0:3]])

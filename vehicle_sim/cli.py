@@ -26,7 +26,10 @@ propeller, ocean disturbances of the paper's eq. 57/58).
 
 By default it serves the MAVLink vehicle link on --listen: it publishes ATTITUDE and
 LOCAL_POSITION_NED once per control period and applies the HIL_ACTUATOR_CONTROLS that answer
-them, in lockstep (as fast as the controller answers; the default) or in real time. Without a
+them, in lockstep (as fast as the controller answers; the default) or in real time. With them
+go its instruments: the depth sensor's SCALED_PRESSURE ([depth_sensor] rate_hz of simulated
+time, default 10 Hz) and the battery's BATTERY_STATUS (1 Hz of simulated time; the energy the
+propeller, the actuators and the hotel load draw, from the vehicle file's [battery]). Without a
 controller it can also run open loop (--open-loop), with no network.
 Units: SI, angles in radians; eta = x,y,z (NED, m), phi,theta,psi (rad).
 """
@@ -132,7 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument(
         "--seed", type=whole(lo=0, hi=2**63 - 1), default=0,
-        help="seed of the random disturbance term (a whole number >= 0)",
+        help="seed of the random disturbance term and of the depth sensor's noise (a whole\n"
+        "number >= 0)",
     )  # fmt: skip
     parser.add_argument(
         "--truth-log", type=Path, metavar="FILE",
@@ -175,6 +179,7 @@ def _serve(
                 controller=controller,
                 controller_sysid=args.controller_sysid,
                 stale_s=args.safe_after,
+                seed=args.seed,
             )
         )
     except (ValueError, OSError) as exc:

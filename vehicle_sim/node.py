@@ -25,6 +25,13 @@ own period is applied over the next one (counted, ``late_replies``) rather than 
 The truth log's ``cmd_state_t`` says which state each applied command answered (NaN: the safe
 output), so its age is ``t - cmd_state_t``. Each run announces itself with a session number
 in its HEARTBEAT (``custom_mode``), so that a controller can tell a restarted simulator.
+
+Instruments: with the state at the start of a period the simulator sends, to the same peer,
+the depth sensor's SCALED_PRESSURE every 1 / ``[depth_sensor] rate_hz`` of simulated time
+(vehicle_sim/depth_sensor.py, its noise drawn from a generator seeded with ``seed``) and the
+battery's BATTERY_STATUS every ``battery.REPORT_PERIOD_S`` (vehicle_sim/battery.py: the energy
+the propeller, the actuators and the hotel load drew up to that state). They change nothing the
+plant does: lockstep runs stay repeatable bit for bit.
 """
 
 from __future__ import annotations
@@ -48,6 +55,8 @@ from auv_core.link.binding import PeerBinding
 from auv_core.link.codec import (
     StateSample,
     decode_command,
+    encode_battery,
+    encode_pressure,
     encode_state,
     heartbeat,
     ms_of,
@@ -57,7 +66,7 @@ from auv_core.link.codec import (
 from auv_core.link.endpoint import Address, Endpoint
 from auv_core.percentiles import Percentiles
 from auv_core.vehicle import VehicleParams
-from vehicle_sim import plant
+from vehicle_sim import battery, depth_sensor, plant
 from vehicle_sim.disturbances import Disturbance
 from vehicle_sim.truthlog import TRUTH, open_truth_log
 
@@ -83,6 +92,7 @@ class SimConfig:
     controller: Address | None = None  # the one controller address to serve, if configured
     controller_sysid: int | None = None  # the one controller system id to serve, if configured
     rebind_s: float = 3.0  # a bound controller silent this long may be replaced
+    seed: int = 0  # of the depth sensor's noise
 
 
 class SimNode:
@@ -108,6 +118,11 @@ class SimNode:
         self._last_hb = -math.inf
         self._ignored_said = (0, -math.inf)  # (count, wall time) of the last stderr line
         self._first_reply: float | None = None  # lockstep timing starts at the first answer
+        self._sensor_every = max(1, round(cfg.control_rate_hz / cfg.params.depth_sensor.rate_hz))
+        self._battery_every = max(1, round(battery.REPORT_PERIOD_S * cfg.control_rate_hz))
+        self._sensor_rng = np.random.default_rng([cfg.seed, 0xDE97])  # not the disturbance's
+        self.battery = battery.BatteryState()
+        self._power_W = cfg.params.battery.hotel_load_W  # over the last period
 
     def say(self, text: str) -> None:
         print(f"auv-sim: {text}", file=self.log, flush=True)
@@ -155,6 +170,18 @@ class SimNode:
 
     def _publish(self, t_ms: int, state: plant.PlantState) -> None:
         self._send(list(encode_state(StateSample(t_ms, state.eta, state.nu))))
+
+    def _instruments(self, k: int, t_ms: int, state: plant.PlantState) -> None:
+        """The depth sensor and the battery monitor, when due at period ``k`` (module
+        docstring); once per period, not with a resent state."""
+        p, out = self.cfg.params, []
+        if k % self._sensor_every == 0:
+            out.append(encode_pressure(depth_sensor.reading(t_ms, float(state.eta[2]), p,
+                                                            self._sensor_rng)))  # fmt: skip
+        if k % self._battery_every == 0:
+            out.append(encode_battery(battery.sample(self.battery, self._power_W, p)))
+        if out:
+            self._send(out)
 
     def _replies(self, timeout: float) -> list[tuple[int, FloatArray]]:
         """Poll once for up to ``timeout``: the bound controller's commands (tick echoed in
@@ -209,9 +236,13 @@ class SimNode:
         NaN for the safe output)."""
         t = k * self.period
         self._answered = answered
-        nxt = plant.step(state, command, t, self.period, self.cfg.params, self.cfg.disturbance,
+        p = self.cfg.params
+        nxt = plant.step(state, command, t, self.period, p, self.cfg.disturbance,
                          max_substep=self.cfg.dt)  # fmt: skip
         self._record(t, state, nxt.command)
+        energy = battery.period_energy_J(state, nxt, self.period, p)
+        self.battery = battery.drain(self.battery, energy, self.period, p)
+        self._power_W = energy / self.period
         return nxt
 
     def _lockstep(self, state: plant.PlantState) -> plant.PlantState:
@@ -223,6 +254,7 @@ class SimNode:
             t_ms = ms_of(k * self.period)
             t_us = us_of_ms(t_ms)
             self._publish(t_ms, state)
+            self._instruments(k, t_ms, state)
             sent = last_send = time.monotonic()
             command = None
             while command is None and not self.stop:
@@ -292,6 +324,7 @@ class SimNode:
             t_ms = ms_of(k * self.period)
             t_us = us_of_ms(t_ms)
             self._publish(t_ms, state)
+            self._instruments(k, t_ms, state)
             published[t_us] = time.monotonic()
             if len(published) > 256:
                 del published[next(iter(published))]
@@ -356,6 +389,10 @@ class SimNode:
             "controller": self.binding.describe(),
             "ignored_messages": self.binding.ignored,
             "ignored_senders": len(self.binding.strangers),
+            "battery_energy_J": self.battery.energy_J,
+            "battery_remaining": battery.sample(
+                self.battery, self._power_W, self.cfg.params
+            ).remaining,
         }
         if self.cfg.stats_json is not None:
             write_atomic(self.cfg.stats_json, json.dumps(stats, indent=2) + "\n")

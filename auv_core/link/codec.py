@@ -12,6 +12,11 @@ Mission items (auv_core/mission/items.py) <-> MISSION_ITEM_INT, which holds x, y
 does (integers: degE7, or metres x 1e4 locally), and <-> the deprecated MISSION_ITEM, whose
 float32 x, y are degrees or metres: the scales come from the mission package, the only place
 they are written.
+
+Ground telemetry: attitude goes to the ground wrapped into (-pi, pi] (ATTITUDE, and
+ATTITUDE_QUATERNION), while the vehicle link keeps the plant's continuous yaw. The simulator's
+instruments travel in SCALED_PRESSURE (:class:`PressureSample`) and BATTERY_STATUS
+(:class:`BatterySample`), decoded once here; the controller relays them with its own ids.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
-from auv_core.kinematics import FloatArray, rotation_nb
+from auv_core.kinematics import FloatArray, quaternions, rotation_nb, ssa
 from auv_core.mission.items import DEG_E7, INT32_MAX, MissionItem, xy_scale
 
 LOCKSTEP_FLAG = 1
@@ -248,6 +253,158 @@ def global_position_int(
     )  # fmt: skip
 
 
+def wrap_pi(angle: float) -> float:
+    """``angle`` (rad) wrapped into (-pi, pi], as the ground link shows attitude."""
+    return -float(ssa(-angle))
+
+
+def attitude(s: StateSample) -> mavlink.MAVLink_message:
+    """ATTITUDE for the ground: roll, pitch, yaw wrapped into (-pi, pi], body rates p, q, r.
+
+    (The vehicle link's ATTITUDE, :func:`encode_state`, keeps the continuous yaw.)
+    """
+    eta, nu = s.eta, s.nu
+    return mavlink.MAVLink_attitude_message(
+        s.t_ms, *(wrap_pi(float(a)) for a in eta[3:6]), float(nu[3]), float(nu[4]), float(nu[5])
+    )
+
+
+def attitude_quaternion(s: StateSample) -> mavlink.MAVLink_message:
+    """ATTITUDE_QUATERNION: q = (w, x, y, z) of R_nb, body rates p, q, r; no repr_offset_q."""
+    x, y, z, w = (float(v) for v in quaternions(s.eta[3:6])[0])
+    nu = s.nu
+    return mavlink.MAVLink_attitude_quaternion_message(
+        s.t_ms, w, x, y, z, float(nu[3]), float(nu[4]), float(nu[5]), [0.0, 0.0, 0.0, 0.0]
+    )
+
+
+#: EXTENDED_SYS_STATE's landed state of a submarine (codec.landed_state).
+ON_GROUND, IN_AIR = mavlink.MAV_LANDED_STATE_ON_GROUND, mavlink.MAV_LANDED_STATE_IN_AIR
+#: Shallower than this the hull (0.25 m across) is at the surface.
+SURFACE_DEPTH_M = 0.25
+
+
+def landed_state(depth_m: float | None, *, armed: bool) -> int:
+    """MAV_LANDED_STATE of a submarine: IN_AIR ("in its medium") while armed (underway) or
+    submerged, ON_GROUND ("landed") disarmed at the surface, UNDEFINED before any state."""
+    if depth_m is None:
+        return int(mavlink.MAV_LANDED_STATE_UNDEFINED)
+    return int(IN_AIR if armed or depth_m > SURFACE_DEPTH_M else ON_GROUND)
+
+
+def extended_sys_state(landed: int) -> mavlink.MAVLink_message:
+    """EXTENDED_SYS_STATE: no VTOL; the landed state of :func:`landed_state`."""
+    return mavlink.MAVLink_extended_sys_state_message(mavlink.MAV_VTOL_STATE_UNDEFINED, landed)
+
+
+def vfr_hud(s: StateSample, *, throttle: float, home_alt_m: float) -> mavlink.MAVLink_message:
+    """VFR_HUD: speed (the body velocity's magnitude: the controller knows no current, so
+    this is the speed over ground, not through the water), horizontal groundspeed, heading
+    (deg 0..359), throttle (|thrust command| in %), altitude AMSL (home altitude - depth) and
+    climb rate (m/s up)."""
+    eta, nu = s.eta, s.nu
+    v_n = rotation_nb(float(eta[3]), float(eta[4]), float(eta[5])) @ nu[:3]
+    heading = round(math.degrees(float(eta[5]))) % 360
+    pct = round(min(abs(throttle), 1.0) * 100.0)
+    return mavlink.MAVLink_vfr_hud_message(
+        float(np.linalg.norm(nu[:3])), float(np.hypot(v_n[0], v_n[1])), heading, pct,
+        home_alt_m - float(eta[2]), -float(v_n[2]),
+    )  # fmt: skip
+
+
+def altitude(s: StateSample, *, home_alt_m: float) -> mavlink.MAVLink_message:
+    """ALTITUDE: minus the depth in each of its references (up positive).
+
+    monotonic and amsl: home altitude - depth (the local frame's origin is the home, so local
+    and relative are -depth); terrain NaN and bottom_clearance -1 (the spec's "no
+    measurement"): the vehicle has no altimeter.
+    """
+    up = -float(s.eta[2])
+    return mavlink.MAVLink_altitude_message(
+        s.t_ms * 1000, home_alt_m + up, home_alt_m + up, up, up, math.nan, -1.0
+    )
+
+
+@dataclass(frozen=True)
+class PressureSample:
+    """The depth sensor's reading at ``t_ms`` (simulation time): absolute and gauge
+    (above the surface's) pressure (Pa), water temperature (deg C)."""
+
+    t_ms: int
+    press_abs_Pa: float
+    press_gauge_Pa: float
+    temperature_C: float
+
+
+def encode_pressure(p: PressureSample) -> mavlink.MAVLink_message:
+    """SCALED_PRESSURE: press_abs, press_diff = the gauge pressure (hPa), temperature (cdegC)."""
+    return mavlink.MAVLink_scaled_pressure_message(
+        p.t_ms, p.press_abs_Pa / 100.0, p.press_gauge_Pa / 100.0,
+        _clip16(p.temperature_C * 100.0), 0,
+    )  # fmt: skip
+
+
+def decode_pressure(msg: mavlink.MAVLink_message) -> PressureSample:
+    return PressureSample(
+        t_ms=int(msg.time_boot_ms), press_abs_Pa=float(msg.press_abs) * 100.0,
+        press_gauge_Pa=float(msg.press_diff) * 100.0, temperature_C=msg.temperature / 100.0,
+    )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class BatterySample:
+    """The battery now: pack voltage (V), current drawn (A), charge and energy drawn so far
+    (C, J), the remaining share of its energy (0..1), its cells and their chemistry
+    (MAV_BATTERY_TYPE) and, when the controller has judged it, its MAV_BATTERY_CHARGE_STATE."""
+
+    voltage_V: float
+    current_A: float
+    consumed_C: float
+    consumed_J: float
+    remaining: float
+    cells: int
+    chemistry: int = mavlink.MAV_BATTERY_TYPE_LION
+    charge_state: int = mavlink.MAV_BATTERY_CHARGE_STATE_UNDEFINED
+
+
+UINT16_MAX = 65535
+#: MAV_BATTERY_CHARGE_STATE values the controller judges (controller_service/failsafe.py).
+CHARGE_OK = mavlink.MAV_BATTERY_CHARGE_STATE_OK
+CHARGE_LOW = mavlink.MAV_BATTERY_CHARGE_STATE_LOW
+CHARGE_CRITICAL = mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL
+
+
+def encode_battery(b: BatterySample) -> mavlink.MAVLink_message:
+    """BATTERY_STATUS (id 0, the whole vehicle's battery): the cell voltages (the pack's
+    shared equally, mV; the spec's UINT16_MAX beyond the cells), current (cA), charge (mAh)
+    and energy (hJ) drawn, remaining energy (%); temperature unknown, no time estimate."""
+    cell_mv = min(round(b.voltage_V / b.cells * 1e3), UINT16_MAX - 1)
+    cells = [cell_mv] * min(b.cells, 10) + [UINT16_MAX] * max(10 - b.cells, 0)
+    ext = [cell_mv] * min(max(b.cells - 10, 0), 4) + [0] * (4 - min(max(b.cells - 10, 0), 4))
+    return mavlink.MAVLink_battery_status_message(
+        0, mavlink.MAV_BATTERY_FUNCTION_ALL, b.chemistry, 32767, cells,
+        _clip16(b.current_A * 100.0), round(b.consumed_C / 3.6), round(b.consumed_J / 100.0),
+        max(0, min(100, round(b.remaining * 100.0))), 0, b.charge_state, ext, 0, 0,
+    )  # fmt: skip
+
+
+def decode_battery(msg: mavlink.MAVLink_message) -> BatterySample:
+    """The battery a BATTERY_STATUS describes (its pack voltage: the sum of its cells)."""
+    cells = [v for v in msg.voltages if v != UINT16_MAX]
+    cells += [v for v in getattr(msg, "voltages_ext", []) if v != 0]
+    return BatterySample(
+        voltage_V=sum(cells) / 1e3, current_A=msg.current_battery / 100.0,
+        consumed_C=msg.current_consumed * 3.6, consumed_J=msg.energy_consumed * 100.0,
+        remaining=msg.battery_remaining / 100.0, cells=len(cells), chemistry=int(msg.type),
+        charge_state=int(getattr(msg, "charge_state", 0)),
+    )  # fmt: skip
+
+
+def _clip16(v: float) -> int:
+    """A value for an int16 field, rounded and held within its range."""
+    return int(min(max(round(v), -32768), 32767))
+
+
 def nav_controller_output(
     eta: FloatArray, eta_d: FloatArray, wp_dist_m: float, wp_bearing_rad: float
 ) -> mavlink.MAVLink_message:
@@ -274,17 +431,49 @@ def home_position(lat_deg: float, lon_deg: float, alt_m: float) -> mavlink.MAVLi
     )  # fmt: skip
 
 
-def sys_status(*, healthy: bool) -> mavlink.MAVLink_message:
-    """SYS_STATUS: the attitude and position estimates are present (healthy when state flows)."""
-    sensors = (
-        mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
-        | mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
-        | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
-        | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
-        | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
-    )
+#: SYS_STATUS sensor bits of what this vehicle has (codec.sys_status): the IMU (gyro, accel,
+#: the heading sensor as the magnetometer), the depth sensor (absolute pressure), the
+#: attitude and position estimate (AHRS), the control loops, the battery monitor, and the
+#: global position (the GPS bit, see sys_status) and the pre-arm check.
+SENSORS = {
+    "gyro": mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO,
+    "accel": mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+    "heading": mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG,
+    "depth": mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE,
+    "estimate": mavlink.MAV_SYS_STATUS_AHRS,
+    "control": mavlink.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | mavlink.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+    | mavlink.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL,
+    "battery": mavlink.MAV_SYS_STATUS_SENSOR_BATTERY,
+    "global_position": mavlink.MAV_SYS_STATUS_SENSOR_GPS,
+    "prearm": mavlink.MAV_SYS_STATUS_PREARM_CHECK,
+}
+
+
+def sys_status(
+    *, healthy: frozenset[str], present: frozenset[str], battery: BatterySample | None = None
+) -> mavlink.MAVLink_message:
+    """SYS_STATUS: the ``present`` parts of :data:`SENSORS` (present and enabled), of which
+    the ``healthy`` ones are healthy; the battery's voltage (mV), current (cA) and remaining
+    charge (%), or the spec's "unknown" without one.
+
+    There is no GPS fix under water: the global position is the navigation's NED position
+    around the home. MAVSDK 4.1 reads ``is_global_position_ok`` and ``is_local_position_ok``
+    from the GPS bit alone (checked with the package), so that bit stands for "a global
+    position is known": present once a home is set, healthy while the state flows.
+    """
+
+    def bits(names: frozenset[str]) -> int:
+        return sum(SENSORS[n] for n in names)
+
+    on = bits(present)
+    volt, amps, pct = (65535, -1, -1) if battery is None else (
+        min(round(battery.voltage_V * 1e3), 65534), _clip16(battery.current_A * 100.0),
+        round(battery.remaining * 100.0),
+    )  # fmt: skip
     return mavlink.MAVLink_sys_status_message(
-        sensors, sensors, sensors if healthy else 0, 0, 0, -1, -1, 0, 0, 0, 0, 0, 0
+        on, on, bits(healthy & present), 0, volt, amps, pct, 0, 0, 0, 0, 0, 0
     )
 
 
