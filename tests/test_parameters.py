@@ -67,7 +67,8 @@ def test_every_gains_leaf_is_one_parameter() -> None:
     covered = Counter((p.section, p.field, p.index) for p in PARAMS)
     assert set(covered) == set(_leaves(GAINS))
     assert max(covered.values()) == 1
-    assert len(IDS) == 161  # 138 for the paper's methods, 23 for the REMUS-class baseline
+    assert len(IDS) == 163  # 138 for the paper's methods, 23 for the REMUS-class baseline, 2 for
+    # the low-battery failsafe (BAT_LOW_THR, BAT_CRIT_THR)
 
 
 def test_a_field_without_a_parameter_key_fails_at_import() -> None:
