@@ -501,7 +501,7 @@ class ControllerNode:
         result = None if act is None else act(action.why)
         what = "returning to launch" if rtl else "surfacing"
         if result is None:
-            self.say(f"{action.why}: {what} not available in this build", severity=2)
+            self.say(f"{action.why}: {what} (not available in this build)", severity=2)
         else:
             done = "" if result == ACCEPTED else f" refused (MAV_RESULT {result})"
             self.say(f"{action.why}: {what}{done}", severity=2)
