@@ -2,7 +2,7 @@
 
 The simulator's battery monitor reports the remaining share of the pack's energy
 (BATTERY_STATUS); :class:`BatteryFailsafe` judges each report against the BAT_LOW_THR and
-BAT_CRIT_THR parameters (gains.py ``[battery]``, defaults 20 % and 10 %) and returns what is
+BAT_CRIT_THR parameters (gains.py ``[battery]``, defaults 20 % and 7 %) and returns what is
 newly due, once per level: below the low level, return to launch; below the critical level,
 surface. Each level acts once and then stays latched for the simulator session (a battery
 that reads higher again, from noise or a recovering voltage, does not re-arm it, so it can

@@ -824,8 +824,8 @@ class Battery:
         key="CRIT_THR",
         hi=_HI_FRACTION,
         text="surface below this remaining share",
-        default=0.1,
-        note="10 %: PX4's BAT_CRIT_THR is 7 %; at the surface it can be recovered",
+        default=0.07,
+        note="7 %, PX4's BAT_CRIT_THR: enough to climb to the surface and be recovered there",
     )
 
 

@@ -13,6 +13,7 @@ import json
 import math
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -157,15 +158,21 @@ def test_a_small_pack_trips_the_failsafe_once_per_level(
         ctl_args=("--scenario", "2", "--autostart"),
     )])  # fmt: skip
     s = pair.session
-    charge_states, remaining = set(), []
-    deadline = time.monotonic() + scale(120.0)
-    while pair.sim is not None and pair.sim.returncode is None and time.monotonic() < deadline:
-        for msg in s.poll(0.1):
+    seen: list[tuple[int, int]] = []  # (battery_remaining %, charge_state) as the ground sees
+
+    def keep(msgs: list[Any]) -> None:
+        for msg in msgs:
             if msg.get_type() == "BATTERY_STATUS":
                 assert (msg.get_srcSystem(), msg.get_srcComponent()) == (1, 1)
-                charge_states.add(msg.charge_state)
-                remaining.append(msg.battery_remaining)
-    s.poll(0.5)  # what the controller said as the run ended
+                seen.append((msg.battery_remaining, msg.charge_state))
+
+    deadline = time.monotonic() + scale(120.0)
+    while pair.sim is not None and pair.sim.returncode is None and time.monotonic() < deadline:
+        keep(s.poll(0.1))
+    # The controller keeps relaying the last reading after the run: the drained pack.
+    s.latest.pop("BATTERY_STATUS", None)
+    s.wait_for({"BATTERY_STATUS"}, scale(30.0))
+    keep([s.latest["BATTERY_STATUS"]])
     pair.stop()
     texts = s.texts
     low = [t for t in texts if t.startswith("battery low:")]
@@ -173,15 +180,20 @@ def test_a_small_pack_trips_the_failsafe_once_per_level(
     assert len(low) == 1 and len(crit) == 1, texts  # said once each, never re-triggered
     assert texts.index(low[0]) < texts.index(crit[0])
     pct = int(low[0].split(":")[1].split("%")[0])
-    assert 10 <= pct < 20  # the first report below BAT_LOW_THR (20 %), before BAT_CRIT_THR
+    assert 7 <= pct < 20  # the first report below BAT_LOW_THR (20 %), before BAT_CRIT_THR (7 %)
     # After helper A's merge the autopilot returns and surfaces; before it, the node says so.
     if hasattr(Autopilot, "return_to_launch"):
         assert "returning to launch" in low[0] and "refused" not in low[0]
     else:
         assert "not available in this build" in low[0]
-    assert {mavlink.MAV_BATTERY_CHARGE_STATE_OK, mavlink.MAV_BATTERY_CHARGE_STATE_LOW,
-            mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL} <= charge_states  # fmt: skip
-    assert remaining == sorted(remaining, reverse=True) and remaining[-1] < 10
+    # Every relayed report carries the charge state its level asks (ground rates are of wall
+    # time, so a short LOW spell of a fast lockstep run may fall between two of them).
+    ok, low_, crit_ = (mavlink.MAV_BATTERY_CHARGE_STATE_OK, mavlink.MAV_BATTERY_CHARGE_STATE_LOW,
+                       mavlink.MAV_BATTERY_CHARGE_STATE_CRITICAL)  # fmt: skip
+    assert all(state == (crit_ if pct < 7 else low_ if pct < 20 else ok) for pct, state in seen)
+    assert seen[0][1] == ok and seen[-1][1] == crit_, seen
+    remaining = [pct for pct, _ in seen]
+    assert remaining == sorted(remaining, reverse=True) and remaining[-1] < 7
     figures = json.loads(stats.read_text())
     # The propeller and the actuators drew beyond the hotel load.
     assert figures["battery_energy_J"] > 1.5 * P.battery.hotel_load_W * figures["simulated_s"]
