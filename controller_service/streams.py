@@ -66,11 +66,13 @@ DEFAULT_RATES = {
     MISSION_CURRENT_ID: 1.0,
     NAV_CONTROLLER_OUTPUT_ID: 2.0,
     HOME_POSITION_ID: 0.2,
-    ATTITUDE_QUATERNION_ID: 10.0,
+    # Fewer than the state's: each ground peer's socket takes them all, and a station that
+    # wants more asks with SET_MESSAGE_INTERVAL.
+    ATTITUDE_QUATERNION_ID: 5.0,
     EXTENDED_SYS_STATE_ID: 1.0,
-    VFR_HUD_ID: 4.0,
-    ALTITUDE_ID: 2.0,
-    SCALED_PRESSURE_ID: 2.0,
+    VFR_HUD_ID: 2.0,
+    ALTITUDE_ID: 1.0,
+    SCALED_PRESSURE_ID: 1.0,
     BATTERY_STATUS_ID: 1.0,
 }
 #: What REQUEST_MESSAGE may ask for.
@@ -99,8 +101,9 @@ PRESENT = frozenset(
 
 def health(*, autopilot: Autopilot, flowing: bool, instruments: Instruments) -> frozenset[str]:
     """The healthy parts of PRESENT: the IMU, the estimate, the loops and the global position
-    while states flow; the depth sensor and the battery while they report too (a battery at
-    a critical charge is not healthy); the pre-arm check when arming would be accepted."""
+    while states flow; the depth sensor and the battery too once they have reported (a
+    battery at a critical charge is not healthy); the pre-arm check when arming would be
+    accepted."""
     ok = {"prearm"} if autopilot.armable else set()
     if flowing:
         ok |= {"gyro", "accel", "heading", "estimate", "control", "global_position"}
