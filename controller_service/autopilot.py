@@ -385,6 +385,12 @@ class Autopilot:
         """The plan being followed: ``plan``, or one from the current item with a transit."""
         return self._run
 
+    @property
+    def armable(self) -> bool:
+        """Arming would be accepted now: there is a path to follow (SYS_STATUS's pre-arm
+        check)."""
+        return self._mission_ready() is None
+
     def _mission_ready(self) -> str | None:
         """None if MISSION mode has something to follow, else why not."""
         if self.scenario is not None:
@@ -451,6 +457,11 @@ class Autopilot:
         For a failsafe: the mode last commanded (CURRENT_MODE's intended mode) stays as it
         was. TEMPORARILY_REJECTED while disarmed or before the first state."""
         return self._guide(_Guided(Mode.RTL), f"return to launch ({why})", intended=False)
+
+    def surface(self, why: str) -> int:
+        """Climb to the surface along the present heading, then the safe output (module
+        docstring); a MAV_RESULT. For a failsafe, as :meth:`return_to_launch`."""
+        return self._guide(_Guided(Mode.SURFACE), f"surface ({why})", intended=False)
 
     def goto(self, north: float, east: float, depth: float | None, *,
              speed_m_s: float | None = None, radius_m: float | None = None) -> int:  # fmt: skip
