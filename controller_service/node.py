@@ -31,14 +31,15 @@ changes (a new or cleared mission, a new current item) go to the autopilot, the 
 the current item, which answers MISSION_SET_CURRENT with its MISSION_CURRENT; commands with
 COMMAND_ACK (controller_service/autopilot.py holds the modes); telemetry streams at wall-clock
 rates, each settable with SET_MESSAGE_INTERVAL or sent once with REQUEST_MESSAGE; STATUSTEXT
-for every event.
+for every event; PING and TIMESYNC requests answered to their sender (codec.link_answer).
 
 Access on the ground link (auv_core/link/access.py): a message addressed to another system or
 component is ignored (and counted). With ``signing_key`` every frame the controller sends is
 signed, and a write (a command other than a request for a message, a mission upload, clear or
 set-current, a PARAM_SET) that is not signed with the key is refused: unsigned, wrongly
 signed, replayed and MAVLink 1 frames alike (auv_core/link/signing.py). The sender is answered
-(COMMAND_ACK DENIED, MISSION_ACK DENIED, or the unchanged PARAM_VALUE) and told why, except
+(COMMAND_ACK DENIED, MISSION_ACK DENIED, or PARAM_ERROR PERMISSION_DENIED with the unchanged
+PARAM_VALUE) and told why, except
 for a replay, which is dropped unanswered (it may be the link's own late copy of a frame that
 was answered); reads stay open to every station. What a sender triggers beyond its one
 reply is rate-limited per sender: the STATUSTEXT its requests cause (``TEXT_PER_S``) and full
@@ -72,6 +73,7 @@ from auv_core.link.codec import (
     StateSample,
     decode_state,
     encode_command,
+    link_answer,
     mission_item_reached,
     statustext_chunks,
     us_of_ms,
@@ -92,7 +94,7 @@ from auv_core.link.mission_server import (
     MissionReplaced,
     MissionServer,
 )
-from auv_core.link.param_protocol import ParamServer, param_id_of
+from auv_core.link.param_protocol import PERMISSION_DENIED, ParamServer, param_id_of
 from auv_core.link.signing import Auth, LinkSigning, SigningKey
 from auv_core.mission.items import MissionItem, Refusal
 from auv_core.mission.path import MissionPath
@@ -345,7 +347,7 @@ class ControllerNode:
         if req is not None:
             self.ground.send(command_ack(req, DENIED), to=addr)
         elif kind == "PARAM_SET":
-            for out, peer in self.param_server.unchanged(msg, addr):
+            for out, peer in self.param_server.refuse(msg, addr, PERMISSION_DENIED):
                 self.ground.send(out, to=peer)
         else:
             for out, peer in self.missions.refuse(msg, addr):
@@ -368,6 +370,10 @@ class ControllerNode:
             if result == ACCEPTED and req.command == DO_SET_MISSION_CURRENT:
                 self.ground.send(self._message(MISSION_CURRENT_ID), to=addr)  # as the spec asks
             self._events()
+            return
+        basic = link_answer(msg, time.monotonic_ns())  # PING, TIMESYNC
+        if basic is not None:
+            self.ground.send(basic, to=addr)
             return
         if msg.get_type().startswith("PARAM_"):
             for out, peer in self.param_server.handle(msg, addr):

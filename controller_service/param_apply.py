@@ -2,7 +2,9 @@
 
 :class:`LiveGains` is the one owner of the running controller and of its parameter table, and
 its :meth:`LiveGains.apply` is the ``apply(id, value)`` the parameter protocol calls
-(auv_core/link/param_protocol.py). The single-threaded node handles ground messages between
+(auv_core/link/param_protocol.py): a value the table refuses is VALUE_OUT_OF_RANGE (its range,
+an integer for an integer parameter, the cross-checks), a change the running vehicle will not
+take now is PERMISSION_DENIED. The single-threaded node handles ground messages between
 states, so a change always lands between two control steps. The rebuild rule is
 :func:`~controller_service.parameters.needs_rebuild`'s.
 """
@@ -13,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from auv_core.link.param_protocol import PERMISSION_DENIED, VALUE_OUT_OF_RANGE, Refusal
 from auv_core.mission.planner import MissionLimits, mission_limits
 from controller_service.autopilot import Autopilot
 from controller_service.controller import make_controller
@@ -46,7 +49,7 @@ class LiveGains:
         self.save_gains = save_gains
         self.say = say
 
-    def apply(self, param_id: str, value: float) -> str | None:
+    def apply(self, param_id: str, value: float) -> Refusal | None:
         """Take a new parameter value (None) or say why not; runs between control steps.
 
         Most gains go into the running law, keeping its memory; the fractional order and the
@@ -56,11 +59,11 @@ class LiveGains:
         try:
             new = self.params.set(param_id, value)
         except ParamError as exc:
-            return str(exc)
+            return Refusal(VALUE_OUT_OF_RANGE, str(exc))
         c = self.controller
         if needs_rebuild(old, new):
             if self.autopilot.armed:
-                return f"{param_id}: disarm to change it"
+                return Refusal(PERMISSION_DENIED, f"{param_id}: disarm to change it")
             self.controller = make_controller(method=c.method, gains=new, model=c.model, dt=c.dt)
         else:
             c.set_gains(new)

@@ -10,6 +10,7 @@ with SET_MESSAGE_INTERVAL; REQUEST_MESSAGE sends any of ONE_SHOT once
 from __future__ import annotations
 
 import math
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -26,6 +27,7 @@ from auv_core.link.codec import (
     mission_current,
     nav_controller_output,
     sys_status,
+    system_time,
 )
 from auv_core.link.endpoint import Watchdog
 from auv_core.mission.planner import Home
@@ -35,6 +37,8 @@ MAV_STATE_STANDBY, MAV_STATE_ACTIVE = 3, 4
 HEARTBEAT_ID, SYS_STATUS_ID, ATTITUDE_ID, LOCAL_POSITION_NED_ID = 0, 1, 30, 32
 GLOBAL_POSITION_INT_ID, MISSION_CURRENT_ID, NAV_CONTROLLER_OUTPUT_ID = 33, 42, 62
 AUTOPILOT_VERSION_ID, HOME_POSITION_ID = 148, 242
+SYSTEM_TIME_ID = 2
+BOOT_S = time.monotonic()  # the controller's boot, for SYSTEM_TIME.time_boot_ms
 #: Telemetry streams and their default rates (Hz of wall time).
 DEFAULT_RATES = {
     ATTITUDE_ID: 10.0,
@@ -44,6 +48,7 @@ DEFAULT_RATES = {
     MISSION_CURRENT_ID: 1.0,
     NAV_CONTROLLER_OUTPUT_ID: 2.0,
     HOME_POSITION_ID: 0.2,
+    SYSTEM_TIME_ID: 1.0,
 }
 #: What REQUEST_MESSAGE may ask for.
 ONE_SHOT = frozenset({HEARTBEAT_ID, AUTOPILOT_VERSION_ID, *DEFAULT_RATES})
@@ -74,6 +79,9 @@ def build_message(
         return heartbeat_of(ap)
     if msg_id == AUTOPILOT_VERSION_ID:
         return autopilot_version()
+    if msg_id == SYSTEM_TIME_ID:
+        boot_ms = int((time.monotonic() - BOOT_S) * 1000.0)
+        return system_time(unix_us=time.time_ns() // 1000, boot_ms=boot_ms)
     if msg_id == HOME_POSITION_ID:
         return home_position(home.lat_deg, home.lon_deg, home.alt_m)
     if msg_id == MISSION_CURRENT_ID:

@@ -14,13 +14,17 @@ from conftest import scale
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link import param_client
-from auv_core.link.codec import statustext
+from auv_core.link.codec import autopilot_version, statustext
+from auv_core.link.commands import REQUEST_MESSAGE, parse_command
 from auv_core.link.endpoint import Endpoint
 from auv_core.link.param_client import ParamTransferError
 from auv_core.link.param_protocol import (
+    DOES_NOT_EXIST,
     INT32,
     REAL32,
+    VALUE_OUT_OF_RANGE,
     ParamServer,
+    Refusal,
     decode_value,
     encode_value,
     wire_equal,
@@ -41,14 +45,14 @@ def _from(ids: tuple[int, int], msg: Any) -> Any:
     return out
 
 
-def _apply_to(table: ParamTable) -> Callable[[str, float], str | None]:
+def _apply_to(table: ParamTable) -> Callable[[str, float], Refusal | None]:
     """The callback a node gives the server: validate, then keep the new gains."""
 
-    def apply(pid: str, value: float) -> str | None:
+    def apply(pid: str, value: float) -> Refusal | None:
         try:
             table.gains = table.set(pid, value)
         except ParamError as exc:
-            return str(exc)
+            return Refusal(VALUE_OUT_OF_RANGE, str(exc))
         return None
 
     return apply
@@ -87,7 +91,8 @@ def test_request_list_sends_every_parameter_by_index(server: ParamServer) -> Non
     table = ParamTable(GAINS)
     for m in msgs:
         assert m.param_type == table.type_of(m.param_id)
-        assert wire_equal(m.param_value, table.value(m.param_id)), m.param_id
+        value = decode_value(m.param_value, m.param_type)
+        assert wire_equal(value, table.value(m.param_id)), m.param_id
     assert server.events == []
 
 
@@ -103,11 +108,13 @@ def test_request_read_by_id_and_by_index(server: ParamServer) -> None:
     assert _from((1, 1), mode).param_type == INT32 and _from((1, 1), mode).param_value == 0.0
 
 
-def test_unknown_parameter_gets_no_reply_but_an_event(server: ParamServer) -> None:
-    assert server.handle(_read("NO_SUCH"), PEER) == []
-    assert server.handle(_read(index=N), PEER) == []
-    assert server.handle(_read(index=-2), PEER) == []
-    assert server.handle(_set("NO_SUCH", 1.0), PEER) == []
+def test_unknown_parameter_gets_param_error_and_an_event(server: ParamServer) -> None:
+    for request, index in ((_read("NO_SUCH"), -1), (_read(index=N), N), (_read(index=-2), -2),
+                           (_set("NO_SUCH", 1.0), -1)):  # fmt: skip
+        ((reply, peer),) = server.handle(request, PEER)  # no value: there is none to tell
+        m = _from((1, 1), reply)
+        assert (m.get_type(), m.error, m.param_index) == ("PARAM_ERROR", DOES_NOT_EXIST, index)
+        assert (m.target_system, m.target_component, peer) == (*GCS, PEER)  # to the requester
     assert server.events == [
         "unknown parameter NO_SUCH",
         f"no parameter at index {N} of {N}",
@@ -131,24 +138,25 @@ def test_set_accepted_is_broadcast_with_the_new_value(server: ParamServer) -> No
 def test_set_int32_flags_and_enum(server: ParamServer) -> None:
     ((reply, _),) = server.handle(_set("GDN_ANTIWINDUP", 0.0, INT32), PEER)
     assert _from((1, 1), reply).param_value == 0.0
-    server.handle(_set("GDN_MODE", 1.0, INT32), PEER)
+    server.handle(_set("GDN_MODE", encode_value(1, INT32), INT32), PEER)
     assert server.table.value("GDN_MODE") == 1.0
     assert server.table.gains.guidance.mode == "literal"  # type: ignore[attr-defined]
     assert server.table.gains.guidance.anti_windup is False  # type: ignore[attr-defined]
 
 
 def test_set_refused_keeps_the_value_and_says_why(server: ParamServer) -> None:
-    ((reply, peer),) = server.handle(_set("FNT_ALPHA", 1.5), PEER)
-    m = _from((1, 1), reply)
-    assert peer == PEER  # the old value, to the requester only
+    (error, to), (reply, peer) = server.handle(_set("FNT_ALPHA", 1.5), PEER)
+    e, m = _from((1, 1), error), _from((1, 1), reply)
+    assert (e.get_type(), e.param_id, e.error) == ("PARAM_ERROR", "FNT_ALPHA", VALUE_OUT_OF_RANGE)
+    assert to == peer == PEER  # the reason, then the old value, to the requester only
     assert (m.param_id, m.param_value) == ("FNT_ALPHA", 0.5)
     assert server.events == ["FNT_ALPHA = 1.5 not in (0, 1)"]
     assert server.table.gains == GAINS  # type: ignore[attr-defined]
-    # A bytewise-encoded INT32 (the bits of 1 read as a float) is refused, not misread.
-    bits_of_one = struct.unpack("<f", struct.pack("<i", 1))[0]
-    ((reply, _),) = server.handle(_set("GDN_ANTIWINDUP", bits_of_one, INT32), PEER)
-    assert _from((1, 1), reply).param_value == 1.0
-    assert server.events[-1] == "GDN_ANTIWINDUP: 1.40129846e-45 is not an integer"
+    # A C-cast INT32 (1 sent as 1.0 but declared INT32) is read bytewise, as the vehicle
+    # announces: 1065353216, refused, not misread as 1.
+    (_, _), (reply, _) = server.handle(_set("GDN_MODE", 1.0, INT32), PEER)
+    assert _from((1, 1), reply).param_value == 0.0
+    assert server.events[-1] == "GDN_MODE = 1.06535322e+09 not in [0, 1]"
 
 
 @pytest.mark.parametrize("target", [(2, 1), (1, 2), (7, 0)])
@@ -176,10 +184,11 @@ def test_real32_values_round_trip_as_typed(value: float) -> None:
     assert decode_value(field, REAL32) == value
 
 
-@pytest.mark.parametrize("value", [0.0, 1.0])
-def test_int32_values_are_c_cast(value: float) -> None:
-    field = float(np.float32(encode_value(value, INT32)))
-    assert field == value and decode_value(field, INT32) == value
+@pytest.mark.parametrize("value", [0.0, 1.0, -1.0, 2**31 - 1, -(2**31)])
+def test_int32_values_are_bytewise(value: float) -> None:
+    field = float(np.float32(encode_value(value, INT32)))  # what the wire carries
+    assert struct.pack("<f", field) == struct.pack("<i", int(value))
+    assert decode_value(field, INT32) == value
 
 
 def test_encode_refuses_what_a_float32_cannot_hold() -> None:
@@ -191,7 +200,8 @@ def test_encode_refuses_what_a_float32_cannot_hold() -> None:
 
 
 class _Vehicle:
-    """A ParamServer behind an Endpoint.listen, run by a small loop in a thread."""
+    """A ParamServer behind an Endpoint.listen, run by a small loop in a thread; it announces
+    its parameter encoding in AUTOPILOT_VERSION when asked, as the controller does."""
 
     def __init__(self, drop: Callable[[Any], bool] = lambda msg: False) -> None:
         self.table = ParamTable(GAINS)
@@ -205,6 +215,9 @@ class _Vehicle:
     def _run(self) -> None:
         while not self._stop.is_set():
             for msg, addr in self.ep.poll(0.02):
+                req = parse_command(msg)
+                if req is not None and req.command == REQUEST_MESSAGE and req.params[0] == 148:
+                    self.ep.send(autopilot_version(), to=addr)
                 for reply, peer in self.server.handle(msg, addr):
                     if not self.drop(reply):
                         self.ep.send(reply, to=peer)  # peer None: every ground peer
@@ -238,6 +251,9 @@ def test_client_fetch_get_set_over_sockets(link: tuple[_Vehicle, Endpoint]) -> N
     assert vehicle.table.gains.fontsm.X1[0] == 2.25
     assert param_client.set(ep, "GDN_ANTIWINDUP", 0) == 0.0
     assert vehicle.table.gains.guidance.anti_windup is False
+    assert param_client.set(ep, "GDN_ANTIWINDUP", 1) == 1.0  # bytewise: not the float 1.0
+    assert vehicle.table.gains.guidance.anti_windup is True
+    assert param_client.get(ep, "GDN_ANTIWINDUP") == 1.0
     assert param_client.set(ep, "RCH_DELTA", 0.03, param_type=REAL32) == 0.03
     assert vehicle.table.gains.reaching.delta_s == 0.03
 
@@ -246,13 +262,17 @@ def test_client_set_refused_raises_with_the_vehicles_reason(
     link: tuple[_Vehicle, Endpoint],
 ) -> None:
     vehicle, ep = link
-    with pytest.raises(ParamTransferError, match=r"FNT_ALPHA refused: FNT_ALPHA = 1.5 not in"):
+    with pytest.raises(ParamTransferError, match=r"FNT_ALPHA refused: VALUE_OUT_OF_RANGE "
+                       r"\(FNT_ALPHA = 1.5 not in \(0, 1\)\)") as refused:  # fmt: skip
         param_client.set(ep, "FNT_ALPHA", 1.5)
+    assert refused.value.error == VALUE_OUT_OF_RANGE
     assert vehicle.table.gains.fontsm.alpha == 0.5
-    with pytest.raises(ParamTransferError, match=r"no PARAM_VALUE for NO_SUCH"):
-        param_client.get(ep, "NO_SUCH", 1.0)
-    with pytest.raises(ParamTransferError, match=r"no PARAM_VALUE for NO_SUCH"):
-        param_client.set(ep, "NO_SUCH", 1.0, 1.0)
+    # An unknown parameter is an answer (PARAM_ERROR), not a timeout.
+    with pytest.raises(ParamTransferError, match=r"NO_SUCH not read: DOES_NOT_EXIST") as unknown:
+        param_client.get(ep, "NO_SUCH", scale(30.0))
+    assert unknown.value.error == DOES_NOT_EXIST
+    with pytest.raises(ParamTransferError, match=r"NO_SUCH refused: DOES_NOT_EXIST"):
+        param_client.set(ep, "NO_SUCH", 1.0, scale(30.0))
 
 
 def test_client_re_requests_what_the_list_lost() -> None:

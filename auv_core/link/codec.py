@@ -24,6 +24,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 from auv_core.kinematics import FloatArray, rotation_nb
+from auv_core.link.param_protocol import CAPABILITY as PARAM_ENCODING
 from auv_core.mission.items import DEG_E7, INT32_MAX, MissionItem, xy_scale
 
 LOCKSTEP_FLAG = 1
@@ -293,7 +294,7 @@ def autopilot_version() -> mavlink.MAVLink_message:
     caps = (
         mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
         | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-        | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+        | PARAM_ENCODING  # the parameter encoding the vehicle uses (param_protocol.py)
         | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     )
     return mavlink.MAVLink_autopilot_version_message(
@@ -309,3 +310,27 @@ def ms_of(t_s: float) -> int:
 def us_of_ms(t_ms: int) -> int:
     """time_usec that echoes a state stamped ``t_ms``."""
     return t_ms * 1000
+
+
+def link_answer(msg: mavlink.MAVLink_message, now_ns: int) -> mavlink.MAVLink_message | None:
+    """The answer to a link-basics request (PING, TIMESYNC), or None when ``msg`` is none.
+
+    PING (https://mavlink.io/en/services/ping.html): a request has target system and component
+    0; the answer echoes its ``time_usec`` and ``seq`` and is addressed to the requester. A PING
+    with a target is an answer to someone's request: it is not answered (two vehicles would
+    ping-pong for ever). TIMESYNC: a request has ``tc1`` = 0; the answer carries our clock in
+    ``tc1`` (``now_ns``, monotonic nanoseconds) and the request's ``ts1``.
+    """
+    kind = msg.get_type()
+    if kind == "PING" and int(msg.target_system) == 0 and int(msg.target_component) == 0:
+        return mavlink.MAVLink_ping_message(
+            int(msg.time_usec), int(msg.seq), msg.get_srcSystem(), msg.get_srcComponent()
+        )
+    if kind == "TIMESYNC" and int(msg.tc1) == 0:
+        return mavlink.MAVLink_timesync_message(int(now_ns), int(msg.ts1))
+    return None
+
+
+def system_time(*, unix_us: int, boot_ms: int) -> mavlink.MAVLink_message:
+    """SYSTEM_TIME: the wall clock (UNIX epoch, microseconds) and the time since boot (ms)."""
+    return mavlink.MAVLink_system_time_message(unix_us, boot_ms % (1 << 32))

@@ -8,6 +8,12 @@ its sender: nothing is filtered by type, so nothing is dropped (DESIGN.md §4).
 With a :class:`~auv_core.link.signing.LinkSigning`, every frame sent is signed with the link's
 key and every frame received is checked; the verdict travels with the message (:func:`auth_of`)
 and the receiver decides what an unsigned one may do (controller_service/node.py: read only).
+
+Sequence numbers: every frame on a link carries the next of that link's sequence numbers
+(modulo 256), so that a station measuring loss from the gaps sees the truth. A link is one
+destination: the target of a connecting endpoint, each peer of a listening one (a reply
+addressed to one ground station is no gap in another's count). pymavlink advances ``seq``
+only in ``MAVLink.send``; this endpoint packs frames itself, so it keeps the counters.
 """
 
 from __future__ import annotations
@@ -85,6 +91,7 @@ class Endpoint:
     def __post_init__(self) -> None:
         self._mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
         self._parsers: dict[Address, mavlink.MAVLink] = {}
+        self._seq: dict[Address | None, int] = {}  # the next sequence number of each link
 
     @classmethod
     def listen(
@@ -114,7 +121,13 @@ class Endpoint:
     def close(self) -> None:
         self.sock.close()
 
-    def pack(self, msg: mavlink.MAVLink_message) -> bytes:
+    def pack(self, msg: mavlink.MAVLink_message, to: Address | None = None) -> bytes:
+        """``msg`` as one frame on the link to ``to`` (default: the target), with that link's
+        next sequence number."""
+        link = to if to is not None else self.target
+        seq = self._seq.get(link, 0)
+        self._seq[link] = (seq + 1) % 256
+        self._mav.seq = seq
         if self.signing is not None:
             # pymavlink writes the signature; the key, link id and timestamp are ours.
             mav_signing = self._mav.signing
@@ -130,14 +143,9 @@ class Endpoint:
 
     def send_many(self, msgs: list[mavlink.MAVLink_message], to: Address | None = None) -> None:
         """Send several messages in one datagram (one wake-up of the receiver, not several)."""
-        data = b"".join(self.pack(m) for m in msgs)
-        if to is not None:
-            self._sendto(data, to)
-        elif self.target is not None:
-            self._sendto(data, self.target)
-        else:
-            for addr in list(self.peers):
-                self._sendto(data, addr)
+        links = [to] if to is not None else [self.target] if self.target else list(self.peers)
+        for addr in links:  # packed per link: each has its own sequence
+            self._sendto(b"".join(self.pack(m, addr) for m in msgs), addr)
 
     def forget_silent(self, now: float, timeout_s: float) -> list[Address]:
         """Drop the peers not heard for ``timeout_s``: a listening endpoint stops sending to a
@@ -146,6 +154,7 @@ class Endpoint:
         for addr in gone:
             del self.peers[addr]
             self._parsers.pop(addr, None)
+            self._seq.pop(addr, None)
         return gone
 
     def _sendto(self, data: bytes, addr: Address) -> None:
