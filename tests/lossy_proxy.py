@@ -6,6 +6,8 @@ the server from one upstream socket and sends the server's replies back to the l
 spoke. Delays are uniform in ``[0, jitter_s]`` per datagram, so datagrams overtake each other
 (reordering) whenever the jitter exceeds the gap between them; ``reorder`` additionally holds a
 datagram back by one more ``jitter_s``. Nothing is parsed: the proxy is as blind as a radio.
+A ``tap`` sees every datagram as it arrives (``upward`` True for client -> server), before any
+impairment: a test reads the frames each side sent.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import select
 import socket
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 HOST = "127.0.0.1"
@@ -87,8 +90,10 @@ class LossyProxy:
         up: Impairment = Impairment(),
         down: Impairment = Impairment(),
         seed: int = 0,
+        tap: Callable[[bool, bytes], None] | None = None,
     ) -> None:
         self.server = server
+        self.tap = tap
         self._front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._front.bind((HOST, 0))
         self._back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -149,8 +154,11 @@ class LossyProxy:
                         data, addr = sock.recvfrom(65536)
                     except OSError:  # BlockingIOError: drained
                         break
-                    if sock is self._front:
+                    upward = sock is self._front
+                    if not upward and addr != self.server:
+                        continue
+                    if self.tap is not None:
+                        self.tap(upward, data)
+                    if upward:
                         self._client = addr
-                        self._enqueue(self.up, True, data, now)
-                    elif addr == self.server:
-                        self._enqueue(self.down, False, data, now)
+                    self._enqueue(self.up if upward else self.down, upward, data, now)
