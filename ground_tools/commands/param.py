@@ -16,7 +16,10 @@ def register(sub: Any) -> None:
         help="list, get, set or save the controller's parameters (every gain and limit)",
         description="The MAVLink parameter protocol: ids of up to 16 characters, one per gain\n"
         "(see docs/parameters.md). A value outside its range is refused and the old one kept;\n"
-        "the vehicle says why. save writes a gains file that auv-controller --gains loads.\n"
+        "the vehicle's PARAM_ERROR and its reason are printed (VALUE_OUT_OF_RANGE,\n"
+        "DOES_NOT_EXIST, PERMISSION_DENIED while armed for FNT_ALPHA and GDN_MODE, ...).\n"
+        "Integer values are encoded as the vehicle announces in AUTOPILOT_VERSION (this\n"
+        "controller: bytewise). save writes a gains file that auv-controller --gains loads.\n"
         "Exit code 0 on success, 1 when refused or unanswered.",
         formatter_class=argparse.RawTextHelpFormatter,
     )
