@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import struct
 import threading
+import time
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -23,6 +24,7 @@ from auv_core.link.param_protocol import (
     INT32,
     REAL32,
     VALUE_OUT_OF_RANGE,
+    Encoding,
     ParamServer,
     Refusal,
     decode_value,
@@ -305,3 +307,62 @@ def test_client_fetch_times_out_without_a_vehicle() -> None:
     finally:
         ep.close()
         silent.close()
+
+
+@pytest.mark.parametrize(
+    ("kind", "fmt", "values"),
+    [
+        (mavlink.MAV_PARAM_TYPE_UINT8, "<B", [0, 1, 255]),
+        (mavlink.MAV_PARAM_TYPE_INT8, "<b", [-128, -1, 0, 127]),
+        (mavlink.MAV_PARAM_TYPE_UINT16, "<H", [0, 65535]),
+        (mavlink.MAV_PARAM_TYPE_INT16, "<h", [-32768, 32767]),
+        (mavlink.MAV_PARAM_TYPE_UINT32, "<I", [0, 1, 2**32 - 1]),
+        (INT32, "<i", [-(2**31), 0, 1, 2**31 - 1]),
+    ],
+)
+def test_every_integer_type_travels_bytewise(kind: int, fmt: str, values: list[int]) -> None:
+    """The integer's own bytes, little-endian, first in the field and zero-padded (PX4's and
+    MAVSDK's layout); back to the same integer."""
+    for value in values:
+        field = float(np.float32(encode_value(value, kind)))  # what the wire carries
+        assert struct.pack("<f", field) == struct.pack(fmt, value).ljust(4, b"\x00")
+        assert decode_value(field, kind) == value
+    with pytest.raises(ValueError, match="does not fit"):
+        encode_value(max(values) + 1, kind)
+    with pytest.raises(ValueError, match="not an integer"):
+        encode_value(0.5, kind)
+
+
+def test_the_64_bit_types_are_refused() -> None:
+    for kind in (mavlink.MAV_PARAM_TYPE_INT64, mavlink.MAV_PARAM_TYPE_REAL64):
+        with pytest.raises(ValueError, match="unsupported"):
+            encode_value(1, kind)
+
+
+def test_c_cast_is_the_number_itself() -> None:
+    assert encode_value(1, INT32, Encoding.C_CAST) == 1.0
+    assert decode_value(1.0, INT32, Encoding.C_CAST) == 1.0
+
+
+def test_the_client_uses_the_encoding_the_vehicle_announces(
+    link: tuple[_Vehicle, Endpoint],
+) -> None:
+    _, ep = link
+    assert param_client.encoding_of(ep, scale(10.0)) is Encoding.BYTEWISE
+    # A vehicle that announces C-cast, and one that does not answer: C-cast.
+    other = Endpoint.listen(("127.0.0.1", 0), sysid=1, compid=1)
+    station = Endpoint.connect(other.local_address, sysid=255, compid=190)
+    try:
+        assert param_client.encoding_of(station, 0.2) is Encoding.C_CAST  # silent
+        c_cast = autopilot_version()
+        c_cast.capabilities = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+        station.send(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))  # heard: a peer
+        deadline = time.monotonic() + scale(10.0)
+        while not other.peers:
+            assert time.monotonic() < deadline
+            other.poll(0.05)
+        other.send(c_cast)
+        assert param_client.encoding_of(station, scale(10.0)) is Encoding.C_CAST
+    finally:
+        station.close()
+        other.close()
