@@ -143,7 +143,8 @@ class Endpoint:
 
     def send_many(self, msgs: list[mavlink.MAVLink_message], to: Address | None = None) -> None:
         """Send several messages in one datagram (one wake-up of the receiver, not several)."""
-        links = [to] if to is not None else [self.target] if self.target else list(self.peers)
+        one = to if to is not None else self.target
+        links = [one] if one is not None else list(self.peers)  # else every peer heard
         for addr in links:  # packed per link: each has its own sequence
             self._sendto(b"".join(self.pack(m, addr) for m in msgs), addr)
 

@@ -44,6 +44,12 @@ bytewise; REAL32 as a number, which for an integer parameter must be an integer.
 is what a station that does not know the encoding sends: MAVProxy 1.8.74 decodes bytewise
 only when the HEARTBEAT says PX4 (it never reads AUTOPILOT_VERSION's flags) and otherwise sets
 every parameter as a REAL32 float, so ``param set GDN_ANTIWINDUP 0`` still works from it.
+What MAVProxy shows of an INT32 is the raw field, though (measured with 1.8.74 against this
+controller): ``param show`` prints an INT32 1 as 1.401298464324817e-45 (0 as 0.0); ``param set
+GDN_ANTIWINDUP 1`` is applied, and MAVProxy then reports "Failed to set GDN_ANTIWINDUP to 1
+(invalid returned value 1.4e-45)" after its retries; and the parameter file it saves prints
+1.4e-45 as 0.000000, so a MAVProxy save and load turns INT32 ones into zeros. Use
+``auv-ground param`` (or MAVSDK, QGroundControl) for the INT32 parameters.
 A REAL32 parameter set with an integer type, or an integer parameter with another integer
 type, is refused (``TYPE_MISMATCH``). A REAL32 value arrives as a float32 and is taken as the
 shortest decimal that is the same float32 (0.03, not 0.029999999329447746), so a value typed
