@@ -125,6 +125,17 @@ def test_unknown_parameter_gets_param_error_and_an_event(server: ParamServer) ->
     ]
 
 
+def test_an_id_that_is_not_ascii_is_answered_not_fatal(server: ParamServer) -> None:
+    """Found by tests/test_fuzz.py: the PARAM_ERROR echoes the id, which must pack."""
+    for request, echoed in (
+        (_read("NO\u00e9\u00e8"), "NO????"),
+        (_set("\u00ff" * 5, 1.0), "?" * 10),
+    ):
+        ((reply, _),) = server.handle(request, PEER)  # the UTF-8 bytes, each one a '?'
+        m = _from((1, 1), reply)
+        assert (m.get_type(), m.error, m.param_id) == ("PARAM_ERROR", DOES_NOT_EXIST, echoed)
+
+
 def test_set_accepted_is_broadcast_with_the_new_value(server: ParamServer) -> None:
     ((reply, peer),) = server.handle(_set("FNT_X1_U", 2.25), PEER)
     m = _from((1, 1), reply)

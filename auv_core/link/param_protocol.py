@@ -186,11 +186,12 @@ def param_id_of(msg: Any) -> str:
 
 
 def param_error(msg: Any, error: int, index: int = -1) -> Any:
-    """PARAM_ERROR answering ``msg``, addressed to its sender."""
+    """PARAM_ERROR answering ``msg``, addressed to its sender (an id that is not ASCII, which
+    no parameter's is, comes back with '?' for what is not)."""
+    pid = param_id_of(msg).encode("ascii", errors="replace")[:16]
     return mavlink.MAVLink_param_error_message(
-        msg.get_srcSystem(), msg.get_srcComponent(), param_id_of(msg).encode("ascii"), index,
-        error,
-    )  # fmt: skip
+        msg.get_srcSystem(), msg.get_srcComponent(), pid, index, error
+    )
 
 
 class ParamServer:
