@@ -22,6 +22,7 @@ from __future__ import annotations
 import importlib.metadata
 import math
 import socket
+import time
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -52,6 +53,7 @@ from auv_core.link.codec import (
     mission_current,
     nav_controller_output,
     sys_status,
+    system_time,
     vfr_hud,
 )
 from auv_core.link.endpoint import Watchdog
@@ -66,6 +68,8 @@ AUTOPILOT_VERSION_ID, HOME_POSITION_ID = 148, 242
 AVAILABLE_MODES_ID, CURRENT_MODE_ID = 435, 436
 SCALED_PRESSURE_ID, ATTITUDE_QUATERNION_ID, VFR_HUD_ID, ALTITUDE_ID = 29, 31, 74, 141
 BATTERY_STATUS_ID, EXTENDED_SYS_STATE_ID = 147, 245
+SYSTEM_TIME_ID = 2
+BOOT_S = time.monotonic()  # the controller's boot, for SYSTEM_TIME.time_boot_ms
 #: Telemetry streams and their default rates (Hz of wall time).
 DEFAULT_RATES = {
     ATTITUDE_ID: 10.0,
@@ -84,6 +88,7 @@ DEFAULT_RATES = {
     ALTITUDE_ID: 1.0,
     SCALED_PRESSURE_ID: 1.0,
     BATTERY_STATUS_ID: 1.0,
+    SYSTEM_TIME_ID: 1.0,
 }
 #: Sent as soon as their content changes, besides their rate.
 ON_CHANGE = (CURRENT_MODE_ID,)
@@ -200,6 +205,10 @@ def build_message(
         return autopilot_version(VERSION, UID)
     if msg_id == CURRENT_MODE_ID:
         return current_mode_of(ap)
+        return autopilot_version()
+    if msg_id == SYSTEM_TIME_ID:
+        boot_ms = int((time.monotonic() - BOOT_S) * 1000.0)
+        return system_time(unix_us=time.time_ns() // 1000, boot_ms=boot_ms)
     if msg_id == HOME_POSITION_ID:
         return home_position(home.lat_deg, home.lon_deg, home.alt_m)
     if msg_id == MISSION_CURRENT_ID:
