@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 import pytest
 from conftest import Processes, RecordingSession, scale
+from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link.commands import command_int, command_long
 from auv_core.link.endpoint import Endpoint, parse_address
@@ -193,6 +194,12 @@ def test_modes_are_listed_set_and_shown(gcs: Station) -> None:
     assert gcs.long(262, 6) == ACCEPTED  # standard MISSION
     hb, cur = gcs.mode("mission")
     assert cur.standard_mode == 6 and hb.custom_mode == (4 << 16) | (4 << 24)
+    # QGroundControl sets a generic autopilot's mode with the SET_MODE message: hold, then back.
+    mark = len(gcs.got)
+    gcs.ep.send(mavlink.MAVLink_set_mode_message(1, 1, CUSTOM["hold"]))
+    ack = gcs.first("COMMAND_ACK", mark, lambda m: m.command == 176, sim_s=math.inf)
+    assert ack.result == ACCEPTED
+    assert gcs.mode("hold")[0].custom_mode == CUSTOM["hold"]
     assert gcs.long(176, 1, 1) == ACCEPTED  # PX4's MANUAL
     hb, cur = gcs.mode("manual")
     assert hb.base_mode & 64 and not hb.base_mode & ARMED  # MANUAL_INPUT_ENABLED, disarmed

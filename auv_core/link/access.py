@@ -25,7 +25,8 @@ from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavli
 _READ_COMMANDS = frozenset({int(mavlink.MAV_CMD_REQUEST_MESSAGE),
                             int(mavlink.MAV_CMD_GET_HOME_POSITION)})  # fmt: skip
 _WRITE_MESSAGES = frozenset({"MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM",
-                             "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "PARAM_SET"})  # fmt: skip
+                             "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "PARAM_SET",
+                             "SET_MODE"})  # fmt: skip
 
 Key = TypeVar("Key")
 

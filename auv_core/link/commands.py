@@ -1,4 +1,5 @@
-"""MAVLink commands (COMMAND_LONG, COMMAND_INT) and their COMMAND_ACK: the codec half.
+"""MAVLink commands (COMMAND_LONG, COMMAND_INT, and SET_MODE as the DO_SET_MODE it stands for)
+and their COMMAND_ACK: the codec half.
 
 The controller decides what a command does; this module only turns the messages into a plain
 :class:`CommandRequest` and builds the acknowledgement addressed to the sender's own ids, so
@@ -59,7 +60,8 @@ class CommandRequest:
 
 
 def parse_command(msg: Any) -> CommandRequest | None:
-    """The request carried by a COMMAND_LONG or COMMAND_INT (None for any other message)."""
+    """The request carried by a COMMAND_LONG, COMMAND_INT or SET_MODE (None for any other
+    message)."""
     kind = msg.get_type()
     frame = None
     if kind == "COMMAND_LONG":
@@ -67,6 +69,16 @@ def parse_command(msg: Any) -> CommandRequest | None:
     elif kind == "COMMAND_INT":
         p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z)
         frame = int(msg.frame)
+    elif kind == "SET_MODE":
+        # The deprecated message QGroundControl sets a generic autopilot's mode with: the
+        # DO_SET_MODE it stands for, custom_mode split as PX4 lays it out (main mode in bits
+        # 16-23, sub mode in 24-31), and answered as that command.
+        cm = int(msg.custom_mode)
+        nan = float("nan")
+        p = (msg.base_mode, (cm >> 16) & 0xFF, (cm >> 24) & 0xFF, nan, nan, nan, nan)
+        params = tuple(float(v) for v in p)
+        source = (msg.get_srcSystem(), msg.get_srcComponent())
+        return CommandRequest(DO_SET_MODE, params, source)  # type: ignore[arg-type]
     else:
         return None
     params = tuple(float(v) for v in p)
