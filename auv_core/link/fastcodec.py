@@ -17,7 +17,8 @@ Packing, into a preallocated buffer (no allocation but the CRC's view)::
     sock.sendto(memoryview(buf)[:n], address)  # both frames in one datagram
 
 Each ``pack_*`` writes one frame at ``buf[offset:]`` and returns the offset after it; ``buf``
-must have ``MAX_FRAME`` bytes free there. The frame is exactly what pymavlink 2.4.50 sends:
+must have ``MAX_FRAME`` bytes free there (the bytes past the frame are scratch: the payload is
+packed whole before its trailing zeros are cut). The frame is exactly what pymavlink 2.4.50 sends:
 MAVLink 2 header, the payload with its trailing zero bytes cut (one byte at least), the X.25
 CRC with the message's CRC_EXTRA. The caller owns the sequence number (``seq``, 0-255): the
 endpoint that also sends pymavlink messages must hand out one counter to both, as ground
