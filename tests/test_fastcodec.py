@@ -25,6 +25,7 @@ from conftest import HOST, Processes, free_port, scale
 from auv_core.link import fastcodec
 from auv_core.link.endpoint import Endpoint
 from auv_core.link.fastcodec import Frame
+from auv_core.link.fastcodec_bench import benchmark
 from auv_core.link.signing import Auth, LinkSigning, SigningKey, now_ticks
 from vehicle_sim.truthlog import field, read_table
 
@@ -396,10 +397,11 @@ def test_corrupted_datagrams_give_exactly_pymavlinks_messages() -> None:
         assert why in reasons  # each way of failing was met
 
 
-def test_a_bad_crc_and_a_wrong_length_are_refused_as_pymavlink_refuses_them() -> None:
-    """The two cases by hand: a frame with a wrong CRC is BAD_DATA (and the frame after it is
+def test_a_bad_crc_a_wrong_length_and_unknown_flags_are_refused_as_pymavlink_does() -> None:
+    """The cases by hand: a frame with a wrong CRC is BAD_DATA (and the frame after it is
     read); a length byte longer than the frame leaves it waiting in the parser, and the next
-    datagram is read through it exactly as pymavlink reads it."""
+    datagram is read through it exactly as pymavlink reads it; a frame with an unknown incompat
+    flag is BAD_DATA even when its CRC is right."""
     att = _reference(mavlink.MAVLink_attitude_message(10, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0), 0, 1, 1)
     bad_crc = att[:-1] + bytes([att[-1] ^ 0x55])
     (bad, good) = _assert_same_as_pymavlink([bad_crc + att])
@@ -409,6 +411,13 @@ def test_a_bad_crc_and_a_wrong_length_are_refused_as_pymavlink_refuses_them() ->
     assert items and all(not isinstance(i, Frame) or i.fields[0] == 10 for i in items)
     too_short = att[:1] + bytes([att[1] - 4]) + att[2:]
     assert _assert_same_as_pymavlink([too_short])  # BAD_DATA, then what the rest makes
+    # An incompat flag nobody knows, under a CRC that is right: refused all the same.
+    flagged = bytearray(att)
+    flagged[2] = 0x02
+    crc = mavlink.x25crc(bytes(flagged[1:-2]) + bytes([mavlink.MAVLink_attitude_message.crc_extra]))
+    flagged[-2:] = crc.crc.to_bytes(2, "little")
+    (refused,) = _assert_same_as_pymavlink([bytes(flagged)])
+    assert "invalid incompat_flags" in refused.reason
 
 
 # -- over real sockets and with the real simulator --------------------------------------------
@@ -504,3 +513,17 @@ def test_a_lockstep_simulator_runs_on_fast_frames(processes: Processes, tmp_path
     rows = field(truth, "command")
     assert len(rows) >= 100 and answered >= 100  # 1 s at 100 Hz
     assert np.all(rows == np.array(command)), rows[~np.all(rows == np.array(command), axis=1)]
+
+
+def test_the_codec_benchmark_reports_every_figure_with_its_spread() -> None:
+    """codec_us_per_message for both codecs, pack and parse apart, each with p90, p99 and the
+    mean beside the median (orders of the statistics only: no timing is asserted)."""
+    out = benchmark(rounds=8, batch=2)
+    for op in ("pack_", "parse_", ""):
+        for impl in ("pymavlink", "compiled"):
+            key = f"codec_{op}us_per_message_{impl}"
+            median, p90, p99, mean = (out[key + s] for s in ("", "_p90", "_p99", "_mean"))
+            assert 0.0 < median <= p90 <= p99 and math.isfinite(mean) and mean > 0.0, key
+    assert out["codec_speedup"] > 0.0 and out["codec_fastcrc"] in (0.0, 1.0)
+    with pytest.raises(ValueError, match="rounds >= 2"):
+        benchmark(rounds=1)
