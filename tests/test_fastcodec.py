@@ -420,6 +420,27 @@ def test_a_bad_crc_a_wrong_length_and_unknown_flags_are_refused_as_pymavlink_doe
     assert "invalid incompat_flags" in refused.reason
 
 
+def _framed(msg_cls: Any, payload: bytes, seq: int = 0) -> bytes:
+    """A MAVLink 2 frame of ``msg_cls`` around any payload, with a right CRC."""
+    head = struct.pack("<BBBBBBBHB", 0xFD, len(payload), 0, 0, seq, 1, 1, msg_cls.id & 0xFFFF,
+                       msg_cls.id >> 16)  # fmt: skip
+    crc = mavlink.x25crc(head[1:] + payload + bytes([msg_cls.crc_extra])).crc
+    return head + payload + crc.to_bytes(2, "little")
+
+
+def test_payloads_longer_or_emptier_than_pymavlink_sends_read_as_it_reads_them() -> None:
+    """A payload with bytes past the known fields (a newer dialect's extensions) reads the known
+    ones; an empty payload reads as all zeros; both as pymavlink reads them, on the fast path."""
+    body = mavlink.MAVLink_attitude_message.unpacker.pack(7, 0.5, -0.5, 1.5, 0.0, 0.0, 0.25)
+    frames = [_framed(mavlink.MAVLink_attitude_message, body + b"\x01\x02\x03\x04"),
+              _framed(mavlink.MAVLink_hil_actuator_controls_message, b""),
+              _framed(mavlink.MAVLink_heartbeat_message, b"\x00\x0c")]  # fmt: skip
+    longer, empty, short = _assert_same_as_pymavlink([b"".join(frames)])
+    assert longer.fields == (7, 0.5, -0.5, 1.5, 0.0, 0.0, 0.25)
+    assert empty.fields == (0, (0.0,) * 16, 0, 0)
+    assert short.fields == (0, 0, 0, 0x0C00, 0, 0)  # two bytes: custom_mode's low half
+
+
 # -- over real sockets and with the real simulator --------------------------------------------
 def _udp_socket() -> socket.socket:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -9,7 +9,7 @@ straight into a caller's buffer, and decoding returns plain tuples. pymavlink st
 reference (the tests check every frame byte for byte against ``msg.pack(mav)``) and the codec of
 everything else (``auv_core/link/codec.py``).
 
-Packing, into a preallocated buffer (no allocation but the CRC's view)::
+Packing, into a preallocated buffer (no message objects, no bytes but the sent view)::
 
     buf = bytearray(2 * MAX_FRAME)
     n = pack_attitude(buf, 0, seq, sysid, compid, t_ms, roll, pitch, yaw, p, q, r)
@@ -42,13 +42,21 @@ Every other byte goes to ``parser`` (the sender's ``pymavlink.MAVLink``, with
 ``robust_parsing`` as ``Endpoint`` sets it), so nothing is lost and the same messages come
 out as from ``parser.parse_buffer(datagram)``, in the same order: other messages as pymavlink
 objects, a frame that fails a check as pymavlink's BAD_DATA, a partial frame kept in the
-parser for the next datagram (then that whole datagram goes through pymavlink, which still
-holds the start), and a fast message that pymavlink ends up parsing is handed back as a
-:class:`Frame` too, so each message has one form. The parser's counters
+parser for the next datagram (which then goes whole through pymavlink, as it holds the
+start), and a fast message that pymavlink ends up parsing is handed back as a :class:`Frame`
+too, so each message has one form. A parser given pymavlink's own signing key reads
+everything itself. The parser's counters
 (``total_packets_received``...) do not see the frames read here. With ``signing`` each
 :class:`Frame` of a signed or unsigned MAVLink 2 frame carries the project's verdict
 (:meth:`LinkSigning.check`, which counts it); pymavlink messages are returned unchecked, for
 the caller to check as ``Endpoint.poll`` does.
+
+Wiring into the nodes (after issue 15's Endpoint changes): ``Endpoint.poll`` calls
+``decode(data, parser, self.signing)`` where it now calls ``parser.parse_buffer(data)`` and
+hands each :class:`Frame` on as it is; the simulator keeps one ``bytearray(2 * MAX_FRAME)``,
+packs ATTITUDE and LOCAL_POSITION_NED with the endpoint's next two sequence numbers and sends
+the view; the controller packs HIL_ACTUATOR_CONTROLS the same way. Turning fields into the
+state (the body velocity rotated out of NED) stays in ``codec.py``, on floats.
 """
 
 from __future__ import annotations
