@@ -63,6 +63,7 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Callable, Sequence
+from operator import itemgetter
 from typing import Any, NamedTuple
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -123,25 +124,33 @@ class _Spec(NamedTuple):
     declared: Callable[[tuple[Any, ...]], tuple[Any, ...]]
 
 
-def _spec(cls: Any, declared: Callable[[tuple[Any, ...]], tuple[Any, ...]]) -> _Spec:
+def _as_is(values: tuple[Any, ...]) -> tuple[Any, ...]:
+    return values
+
+
+def _declared_order(cls: Any) -> Callable[[tuple[Any, ...]], tuple[Any, ...]]:
+    """The unpacked wire tuple -> the fields in declared order, from pymavlink's own tables:
+    ``ordered_fieldnames`` is the wire order, ``array_lengths`` (in that order) an array's
+    width (0: one value). An array comes out as a tuple."""
+    slots: dict[str, int | slice] = {}
+    at = 0
+    for name, width in zip(cls.ordered_fieldnames, cls.array_lengths, strict=True):
+        slots[name] = slice(at, at + width) if width else at
+        at += max(width, 1)
+    items = [slots[name] for name in cls.fieldnames]
+    if items == list(range(len(items))):
+        return _as_is
+    return itemgetter(*items)
+
+
+def _spec(cls: Any) -> _Spec:
     return _Spec(cls.id, cls.unpacker, cls.crc_extra, bytes([cls.crc_extra]),
-                 tuple(cls.fieldnames), declared)  # fmt: skip
-
-
-def _same(v: tuple[Any, ...]) -> tuple[Any, ...]:
-    return v
+                 tuple(cls.fieldnames), _declared_order(cls))  # fmt: skip
 
 
 _SPECS: dict[int, _Spec] = {
     s.msgid: s
-    for s in (
-        _spec(_ATTITUDE, _same),  # wire order = declared order (uint32, then six floats)
-        _spec(_LOCAL_POSITION_NED, _same),
-        # wire: time_usec, flags, controls[16], mode
-        _spec(_HIL_ACTUATOR_CONTROLS, lambda v: (v[0], v[2:18], v[18], v[1])),
-        # wire: custom_mode, type, autopilot, base_mode, system_status, mavlink_version
-        _spec(_HEARTBEAT, lambda v: (v[1], v[2], v[3], v[0], v[4], v[5])),
-    )
+    for s in map(_spec, (_ATTITUDE, _LOCAL_POSITION_NED, _HIL_ACTUATOR_CONTROLS, _HEARTBEAT))
 }
 _make_frame = Frame._make  # a Frame from one tuple, without NamedTuple's keyword handling
 #: The message ids :func:`decode` reads itself; pymavlink reads the rest.
