@@ -77,12 +77,15 @@ def test_local_waypoints_with_speeds_and_a_loiter() -> None:
              loiter(5, 20, 0, 2, 30.0), wp(6, 30, 0, 2)]  # fmt: skip
     plan = plan_mission(items, HOME)
     assert plan.seqs == (0, 2, 4, 6)  # the loiter merged into the waypoint it sits on
-    np.testing.assert_allclose(plan.arrive_s, [0.0, 20.0, 25.0, 60.0], atol=1e-6)
-    assert plan.duration_s == pytest.approx(60.0)
-    during = plan.sample(40.0)  # waiting at (20, 0, 2)
-    np.testing.assert_allclose(during.eta_d[:3], [20.0, 0.0, 2.0], atol=1e-9)
-    np.testing.assert_array_equal(during.eta_d_dot[:3], 0.0)
-    assert plan.sample(57.5).eta_d[0] == pytest.approx(25.0)  # left at 55 s, 2 m/s
+    # The loiter is an orbit of the hold radius (30 m) at 2 m/s: straight on, the shortest
+    # loop (out and back on two half circles of 15 m) already lasts more than its 30 s.
+    loop_s = math.pi * 30.0 / 2.0
+    np.testing.assert_allclose(plan.arrive_s, [0.0, 20.0, 25.0, 30.0 + loop_s], atol=1e-6)
+    assert plan.duration_s == pytest.approx(30.0 + loop_s)
+    during = plan.sample(40.0)  # orbiting round (20, 0, 2), never standing still
+    assert 0.0 < np.linalg.norm(during.eta_d[:3] - [20.0, 0.0, 2.0]) <= 30.0 + 1e-9
+    assert np.linalg.norm(during.eta_d_dot[:3]) == pytest.approx(2.0)
+    assert plan.sample(25.0 + loop_s + 2.5).eta_d[0] == pytest.approx(25.0)  # left, at 2 m/s
     assert plan.time_of_item(3) == pytest.approx(25.0)  # a non-waypoint item: the next point
     assert plan_mission([wp(0, 0, 0, 1), wp(1, 5, 0, 1)], HOME).duration_s == pytest.approx(
         5.0 / DEFAULT_SPEED

@@ -122,9 +122,12 @@ def test_square_local_items() -> None:
     # The 1.5 m/s of waypoint (40, 40) comes after it: it sets the leg leaving it.
     assert list(plan.path.speeds) == [1.0, 1.0, 1.0, 1.5, 1.0]
     assert tuple(plan.points[3]) == (40.0, 40.0, 5.0)
-    # The loiter (item 3) waits 30 s at its waypoint (item 2), adding no point of its own.
+    # The loiter (item 3) orbits its waypoint (item 2) for 30 s at least, adding no point of
+    # its own: the reference keeps moving, it never waits.
     assert plan.seqs == (1, 2, 4, 5, 7, 9)
-    assert list(plan.path.dwell_s) == [0.0, 30.0, 0.0, 0.0, 0.0, 0.0]
+    assert not np.any(plan.path.dwell_s)
+    assert plan.path.loop_s[1] >= 30.0 and not np.any(np.delete(plan.path.loop_s, 1))
+    assert plan.path.corners[0].kind == "loop"
 
 
 def test_global_waypoints(tmp_path: Path) -> None:
@@ -144,7 +147,7 @@ def test_describe_adds_length_and_duration() -> None:
     text = describe_mission(read_mission(MISSIONS / "square_local.toml"))
     assert text.startswith("10 items")
     assert "path: 160.4 m of straight legs" in text  # sqrt(20^2 + 4^2) + 20 + 3 x 40
-    assert "30 s of it loitering" in text
+    assert "95 s of it loitering" in text  # its 30 s loiter: the shortest orbit of 30 m
     text = describe_mission(read_mission(MISSIONS / "scenario2.toml"))
     assert "duration: 1000.0 s" in text
 

@@ -182,6 +182,12 @@ def encode_mission_item(item: MissionItem, target: tuple[int, int]) -> mavlink.M
     )  # fmt: skip
 
 
+def command_name(command: int) -> str | None:
+    """MAVLink's name of a MAV_CMD number (common dialect), None if it has none."""
+    entry = mavlink.enums["MAV_CMD"].get(command)
+    return None if entry is None else str(entry.name)
+
+
 def decode_mission_item(msg: mavlink.MAVLink_message) -> MissionItem:
     """The item a MISSION_ITEM_INT carries."""
     return MissionItem(

@@ -65,6 +65,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 from auv_core.link.access import RateLimit
 from auv_core.link.codec import (
+    command_name,
     decode_mission_item,
     decode_mission_item_float,
     encode_mission_item,
@@ -294,7 +295,7 @@ class MissionServer:
             gap = self.item_timeout_s / 10.0 if seq == expected - 1 else 0.0
             return Handled(self._rerequest(up, now, min_gap_s=gap))
         item = decode_mission_item_float(msg) if float_item else decode_mission_item(msg)
-        bad = _items.refusal(item)
+        bad = _items.refusal(item, command_name)
         if bad is not None:
             result = FIELD_ERRORS[bad.field]
             self.events.append((WARNING, f"upload refused: {bad.text} (MAV_MISSION_RESULT "

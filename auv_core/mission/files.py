@@ -19,8 +19,10 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from auv_core.mission.errors import MissionError, MissionFileError, MissionRefused
-from auv_core.mission.items import Command, Frame, MissionItem, xy_of_int
+from auv_core.mission.items import POSITIONAL_COMMANDS, Command, Frame, MissionItem, xy_of_int
 from auv_core.mission.plan_file import read_plan, write_plan
 from auv_core.mission.planner import (
     DEFAULT_HOME,
@@ -33,9 +35,13 @@ from auv_core.mission.planner import (
 from auv_core.mission.toml_file import read_toml, write_toml
 from auv_core.mission.wpl_file import read_wpl, write_wpl
 
-_NAV = (Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME)
-_NAMES: dict[int, str] = {Command.NAV_WAYPOINT: "WAYPOINT", Command.DO_CHANGE_SPEED: "CHANGE_SPEED",
-                          Command.NAV_LOITER_TIME: "LOITER_TIME"}  # fmt: skip
+
+def _name(command: int) -> str | int:
+    """A command as the listing shows it: its MAV_CMD name without NAV_ or DO_ (WAYPOINT)."""
+    try:
+        return Command(command).name.split("_", 1)[1]
+    except ValueError:
+        return command
 
 
 def _kind(path: Path) -> str:
@@ -80,7 +86,7 @@ def _listing(items: Sequence[MissionItem]) -> str:
     out = [f"{len(items)} items"]
     for it in items:
         x, y = xy_of_int(it.x, it.frame), xy_of_int(it.y, it.frame)
-        name: str | int = _NAMES.get(it.command, it.command)
+        name = _name(it.command)
         out.append(f"  {it.seq:4d} {name:<13} frame {it.frame} x {x:.7g} y {y:.7g} "
                    f"z {it.z:.4g}  p1 {it.param1:g} p2 {it.param2:g}")  # fmt: skip
     return "\n".join(out)
@@ -98,7 +104,7 @@ def describe_mission(
     one does not depend on it).
     """
     out = [_listing(items)]
-    nav = [it for it in items if it.command in _NAV]
+    nav = [it for it in items if it.command in POSITIONAL_COMMANDS]
     if not nav:
         return out[0]
     local = all(it.frame == Frame.LOCAL_NED for it in nav)
@@ -121,9 +127,16 @@ def describe_mission(
     except MissionError as exc:
         out.append(f"duration: not known ({exc})")
     else:
-        wait = float(sum(plan.path.dwell_s))
-        extra = f", {wait:g} s of it loitering" if wait else ""
-        out.append(f"duration: {plan.duration_s:.1f} s along the path ({plan.path.length_m:.1f} "
-                   f"m with its turns) at the leg speeds{extra}")  # fmt: skip
+        loops = plan.path.loop_s
+        wait = float(sum(plan.path.dwell_s) + sum(loops[np.isfinite(loops)]))
+        extra = f", {wait:.0f} s of it loitering" if wait else ""
+        if math.isinf(plan.duration_s):
+            out.append(f"duration: none: it orbits item {plan.stops_at} until the operator "
+                       f"moves on ({plan.path.length_m:.1f} m to it with its turns"
+                       f"{extra})")  # fmt: skip
+        else:
+            out.append(f"duration: {plan.duration_s:.1f} s along the path "
+                       f"({plan.path.length_m:.1f} m with its turns) at the leg "
+                       f"speeds{extra}")  # fmt: skip
         out += [f"warning: {text}" for text in plan.warnings]
     return "\n".join(out)

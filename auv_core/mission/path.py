@@ -42,12 +42,23 @@ steps at the station, as an autopilot's speed setpoint does. The attitude is the
 tangent (phi_d = 0) with exact rates. Before t = 0 the reference waits at the first
 waypoint; after the last one it holds the last position and attitude.
 
-A waypoint may carry a dwell (NAV_LOITER_TIME): the path then goes through the waypoint
-itself (no blend, since the reference must wait there), the speed steps to zero and back, and
-during the dwell the attitude turns from the incoming leg's to the outgoing leg's by a
-smoothstep in their plane. An underactuated vehicle cannot stop on a point anyway, so it
-circles round it while the reference waits, and the speed step is what the guidance limits
-absorb.
+A waypoint may carry a dwell: the path then goes through the waypoint itself (no blend,
+since the reference must wait there), the speed steps to zero and back, and during the dwell
+the attitude turns from the incoming leg's to the outgoing leg's by a smoothstep in their
+plane (what a turn on the spot is made of).
+
+A waypoint may instead carry a :class:`Loop` (a loiter: NAV_LOITER_*, NAV_DELAY), an orbit of
+radius R round it, flown at the speed of the leg that arrives there. An underactuated vehicle
+cannot stop on a point, so the reference keeps moving: from the waypoint, heading along the
+incoming leg, a half circle of radius R/2 takes it out to the orbit (the two circles touch
+there, and the half circle goes through the centre); it then circles, at least ``circle_m``,
+until it reaches the point from which a second half circle of radius R/2 brings it back
+through the waypoint heading along the outgoing leg. So the loop leaves as it arrived, tangent
+to the path: the heading is continuous, the curvature steps between 2/R and 1/R, and the loop
+is a stretch of the time law like any leg (it takes (pi R + arc) / v). R > 0 turns to
+starboard, R < 0 to port. The last waypoint's loop may never end (``circle_m`` infinite: the
+path's duration is then infinite), or change depth on the orbit (``rise_m``, at most the
+steepest climb; the path then ends at the waypoint's north and east, ``rise_m`` deeper).
 
 Sampling is compiled (numba) and allocation-free apart from its output: the pieces (lines,
 blends, spline runs) are precomputed into flat tables with named slots.
@@ -104,6 +115,16 @@ R_KNOT, R_NKNOT, R_SEG, R_TAB, R_NTAB = range(5)
 # its turn on the spot (a flag, psi at arrival and its change, theta likewise).
 S_S, S_ARRIVE, S_SPEED, S_ON, S_PSI, S_DPSI, S_THETA, S_DTHETA = range(8)
 N_STATION = 8
+# Slots of a station's loop row (module docstring): a flag, the centre, the radius and its
+# sense (+1 starboard), the headings in and out, the arc on the circle, the depth change on
+# it, and the speed.
+_LOOP_SLOTS = (("on", 1), ("centre", 3), ("radius", 1), ("sense", 1), ("h_in", 1),
+               ("h_out", 1), ("circle", 1), ("rise", 1), ("speed", 1))  # fmt: skip
+LOOP_LAYOUT = Layout(_LOOP_SLOTS)
+N_LOOP = LOOP_LAYOUT.size
+L_ON, L_CENTRE, L_RADIUS, L_SENSE, L_HIN, L_HOUT, L_CIRCLE, L_RISE, L_SPEED = LOOP_LAYOUT.starts(
+    *LOOP_LAYOUT.names
+)
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(8)  # Gauss-Legendre on [-1, 1]
 
@@ -117,12 +138,25 @@ class MissionPathError(ValueError):
 
 
 @dataclass(frozen=True)
+class Loop:
+    """An orbit flown at a waypoint (module docstring): ``radius_m`` (> 0 starboard, < 0
+    port), at least ``circle_m`` of arc on the circle (inf: for ever) and at least
+    ``time_s`` in all, ``rise_m`` deeper at its end (last waypoint only)."""
+
+    radius_m: float
+    circle_m: float = 0.0
+    rise_m: float = 0.0
+    time_s: float = 0.0
+
+
+@dataclass(frozen=True)
 class Corner:
     """How the path turns at interior waypoint ``point``.
 
     ``kind``: "straight" (no turn), "blend", "curve" (inside a sampled-curve run), "stop"
-    (a dwell: the path goes through the waypoint) or "turn" (a turn on the spot: a stop no
-    longer than the turn takes). ``tangent_m``: a blend's tangent distance;
+    (a dwell: the path goes through the waypoint), "turn" (a turn on the spot: a stop no
+    longer than the turn takes) or "loop" (a :class:`Loop`: the path goes through the
+    waypoint). ``tangent_m``: a blend's tangent distance;
     ``needed_m``: the tangent distance its turn needs at the minimum turn radius; ``radius_m``:
     the smallest radius of curvature there (inf when straight, 0 at a stop); ``climb_rad``: the
     steepest climb or descent of the curve there; ``closest_m``: how far the station is from
@@ -353,6 +387,7 @@ class MissionPath:
     """eta_d(t) through ``points`` (n, 3) with ``speeds`` (n - 1,) m/s on the legs.
 
     ``dwell_s`` (n,), optional: seconds the reference waits at each waypoint.
+    ``loops`` (n,), optional: the :class:`Loop` flown at each waypoint (None: none).
     ``acceptance_m``: the acceptance radius of each waypoint (one number for all, or (n,)).
     ``min_turn_radius_m``: the tightest turn a blend may make (0: blends as large as the
     acceptance radii and legs allow); ``max_climb_rad``: the steepest a blend may climb (a
@@ -369,6 +404,7 @@ class MissionPath:
         acceptance_m: float | Sequence[float] = DEFAULT_ACCEPTANCE_M,
         min_turn_radius_m: float = 0.0,
         max_climb_rad: float = 0.5 * math.pi,
+        loops: Sequence[Loop | None] | None = None,
     ) -> None:
         p = np.asarray(points, dtype=np.float64)
         v = np.asarray(speeds, dtype=np.float64)
@@ -401,6 +437,16 @@ class MissionPath:
         turns = np.zeros(n + 1)
         for i in range(1, n):
             turns[i] = math.acos(float(np.clip(np.dot(t[i - 1], t[i]), -1.0, 1.0)))
+        self._loops = _loop_rows(p, t, v, [None] * len(p) if loops is None else loops,
+                                 max_climb_rad)  # fmt: skip
+        self.loop_s = np.zeros(len(p))  # each loop's duration (s)
+        for i in range(n + 1):
+            row = self._loops[i]
+            if row[L_ON] > 0.0:
+                if w[i] > 0.0:
+                    raise MissionPathError("a waypoint may have a dwell or a loop, not both", i)
+                self.loop_s[i] = (math.pi * row[L_RADIUS] + row[L_CIRCLE]) / row[L_SPEED]
+        w = w + self.loop_s
         splines: list[tuple[_Run, FloatArray, FloatArray]] = []
         for run in _dense_runs(t, chord, turns, w):
             made = _run_spline(p, t, run)
@@ -533,7 +579,9 @@ class MissionPath:
         for i in range(1, n):
             if i not in corners:
                 kind = "straight"
-                if w[i] > 0.0 and turns[i] > _NO_TURN_RAD:
+                if self._loops[i, L_ON] > 0.0:
+                    kind = "loop"
+                elif w[i] > 0.0 and turns[i] > _NO_TURN_RAD:
                     kind = "turn" if spin[i] > 0.0 else "stop"
                 steep = max(abs(math.asin(float(t[i - 1][2]))), abs(math.asin(float(t[i][2]))))
                 corners[i] = Corner(i, kind, float(turns[i]),
@@ -556,7 +604,7 @@ class MissionPath:
         # and pitch each by a smoothstep (through starboard if straight back).
         rot = np.zeros((n + 1, 5))
         for i in range(1, n):
-            if w[i] > 0.0 and turns[i] > _NO_TURN_RAD:
+            if w[i] > 0.0 and turns[i] > _NO_TURN_RAD and self._loops[i, L_ON] == 0.0:
                 psi = [math.atan2(x[1], x[0]) for x in (t[i - 1], t[i])]
                 theta = [-math.atan2(x[2], math.hypot(x[0], x[1])) for x in (t[i - 1], t[i])]
                 d_psi = math.remainder(psi[1] - psi[0], 2.0 * math.pi)
@@ -619,6 +667,7 @@ class MissionPath:
             self._coef,
             self._tab,
             self._runs,
+            self._loops,
             out,
         )
         return ReferenceSample(eta_d=out[0:6], eta_d_dot=out[6:12], p_ddot=out[12:15])
@@ -645,6 +694,93 @@ def _run_shape(coef: FloatArray, knots: FloatArray) -> tuple[FloatArray, FloatAr
         curv[k] = float(np.max(np.linalg.norm(np.cross(d1, d2), axis=1) / g**3))
         climb[k] = float(np.max(np.abs(np.arcsin(np.clip(d1[:, 2] / g, -1.0, 1.0)))))
     return curv, climb
+
+
+# -- loops ------------------------------------------------------------------------------------
+def _heading(t: FloatArray, fallback: float) -> float:
+    """Heading (rad) of a direction; ``fallback`` when it is vertical."""
+    return math.atan2(t[1], t[0]) if math.hypot(t[0], t[1]) > 1e-9 else fallback
+
+
+def _loop_rows(p: FloatArray, t: FloatArray, v: FloatArray, loops: Sequence[Loop | None],
+               max_climb_rad: float) -> FloatArray:  # fmt: skip
+    """The loop table (one LOOP_LAYOUT row per waypoint) of ``loops`` (module docstring)."""
+    n = len(p) - 1
+    if len(loops) != len(p):
+        raise MissionPathError("give one loop (or None) per waypoint")
+    rows = np.zeros((len(p), N_LOOP))
+    for i, lp in enumerate(loops):
+        if lp is None:
+            continue
+        if not (math.isfinite(lp.radius_m) and lp.radius_m != 0.0):
+            raise MissionPathError("a loop needs a finite, non-zero radius", i)
+        if not (lp.circle_m >= 0.0 and (math.isfinite(lp.circle_m) or i == n)):
+            raise MissionPathError("a loop's arc must be non-negative, and finite but at the "
+                                   "last waypoint", i)  # fmt: skip
+        if not (math.isfinite(lp.rise_m) and (lp.rise_m == 0.0 or i == n)):
+            raise MissionPathError("only the last waypoint's loop may change depth", i)
+        if not (math.isfinite(lp.time_s) and lp.time_s >= 0.0):
+            raise MissionPathError("a loop's time must be finite and non-negative", i)
+        h_in = _heading(t[i - 1] if i > 0 else t[0], 0.0)
+        h_out = _heading(t[i], h_in) if i < n else h_in
+        sense, rho = math.copysign(1.0, lp.radius_m), abs(lp.radius_m)
+        speed = v[i - 1] if i > 0 else v[0]
+        least = max(lp.circle_m, lp.time_s * speed - math.pi * rho)
+        if lp.rise_m != 0.0:  # a climb takes a lap at least, and no steeper than allowed
+            least = max(least, 2.0 * math.pi * rho, abs(lp.rise_m) / math.tan(max_climb_rad))
+        arc = math.remainder(sense * (h_out - h_in), 2.0 * math.pi) % (2.0 * math.pi)
+        if math.isinf(least):
+            circle = math.inf
+        else:
+            laps = max(math.ceil((least / rho - arc) / (2.0 * math.pi) - 1e-12), 0)
+            circle = rho * (arc + 2.0 * math.pi * laps)
+        rows[i, L_ON], rows[i, L_CENTRE : L_CENTRE + 3] = 1.0, p[i]
+        rows[i, L_RADIUS], rows[i, L_SENSE] = rho, sense
+        rows[i, L_HIN], rows[i, L_HOUT] = h_in, h_out
+        rows[i, L_CIRCLE], rows[i, L_RISE] = circle, lp.rise_m
+        rows[i, L_SPEED] = speed
+    return rows
+
+
+@numba.njit(cache=True, nogil=True, error_model="numpy")
+def _loop_at(tau: float, row: FloatArray, moving: bool, out: FloatArray) -> None:
+    """Position, velocity and acceleration ``tau`` seconds into a loop (module docstring) into
+    out[0:9]; not ``moving``: out[3:6] is the unit tangent, the acceleration zero.
+
+    Each of its three arcs is a circle of radius r about a centre c, turning with sense sigma:
+    at heading h the point is c - r n(h), with n(h) = sigma (-sin h, cos h) the unit normal
+    towards the centre.
+    """
+    rho, sig, v = row[L_RADIUS], row[L_SENSE], row[L_SPEED]
+    circle, rise = row[L_CIRCLE], row[L_RISE]
+    half = 0.5 * math.pi * rho  # a half circle of radius rho / 2
+    s = min(v * max(tau, 0.0), 2.0 * half + circle)
+    cn, ce, z = row[L_CENTRE], row[L_CENTRE + 1], row[L_CENTRE + 2]
+    vz = 0.0
+    if s < half:  # out to the orbit
+        r = 0.5 * rho
+        cn, ce = cn - r * sig * math.sin(row[L_HIN]), ce + r * sig * math.cos(row[L_HIN])
+        h = row[L_HIN] + sig * s / r
+    elif s < half + circle:  # on it
+        r = rho
+        h = row[L_HIN] + math.pi + sig * (s - half) / r
+        if rise != 0.0:
+            z += rise * (s - half) / circle
+            vz = v * rise / circle
+    else:  # back through the centre
+        r = 0.5 * rho
+        cn, ce = cn - r * sig * math.sin(row[L_HOUT]), ce + r * sig * math.cos(row[L_HOUT])
+        h = row[L_HOUT] + math.pi + sig * (s - half - circle) / r
+        z += rise
+    c, sn = math.cos(h), math.sin(h)
+    out[0], out[1], out[2] = cn + r * sig * sn, ce - r * sig * c, z
+    if moving:
+        a = v * v / r
+        out[3], out[4], out[5] = v * c, v * sn, vz
+        out[6], out[7], out[8] = -a * sig * sn, a * sig * c, 0.0
+    else:
+        out[3], out[4], out[5] = c, sn, 0.0
+        out[6] = out[7] = out[8] = 0.0
 
 
 # -- the compiled sample --------------------------------------------------------------------
@@ -720,12 +856,14 @@ def _sample(
     coef: FloatArray,
     tab: FloatArray,
     runs: IntArray,
+    loops: FloatArray,
     out: FloatArray,
 ) -> None:
     """eta_d, eta_d_dot, p_ddot at ``t`` into ``out`` (15,): once per control period, compiled.
 
-    The time law gives the arc length s and the speed; the piece at s gives the position and
-    its derivatives; the attitude is the tangent's, with exact rates.
+    The time law gives the arc length s and the speed; the piece at s (or the loop being
+    flown) gives the position and its derivatives; the attitude is the tangent's, with exact
+    rates.
     """
     duration = depart[-1]
     t_c = min(max(t, 0.0), duration)
@@ -737,13 +875,19 @@ def _sample(
         s = min(stations[leg, S_S] + stations[leg, S_SPEED] * (t_c - depart[leg]),
                 stations[leg + 1, S_S])  # fmt: skip
     v = stations[leg, S_SPEED] if moving else 0.0
-    _piece_at(s, piece_s0, data, knots, coef, tab, runs, v, out)
+    at = leg + 1 if found >= 0 else 0  # the station it waits at, when not moving
+    if (not moving and loops[at, L_ON] > 0.0
+            and stations[at, S_ARRIVE] <= t_c <= depart[at]):  # fmt: skip
+        v = loops[at, L_SPEED] if 0.0 <= t <= duration else 0.0
+        _loop_at(t_c - stations[at, S_ARRIVE], loops[at], v > 0.0, out)
+    else:
+        _piece_at(s, piece_s0, data, knots, coef, tab, runs, v, out)
     px, py, pz = out[0], out[1], out[2]
     vx, vy, vz, ax, ay, az = out[3], out[4], out[5], out[6], out[7], out[8]
     if v > 0.0:
         theta, psi, theta_dot, psi_dot = tangent_angles(vx, vy, vz, ax, ay, az)
     else:
-        dwell = leg + 1 if found >= 0 else 0
+        dwell = at
         row = stations[dwell]
         if row[S_ON] > 0.0 and row[S_ARRIVE] <= t_c < depart[dwell]:
             # Turning on the spot from the incoming leg's attitude to the outgoing one's.

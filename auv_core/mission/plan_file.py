@@ -25,11 +25,18 @@ from typing import Any
 
 from auv_core.files import write_atomic
 from auv_core.mission.errors import MissionFileError
-from auv_core.mission.items import Command, Frame, MissionItem, xy_of_int, xy_to_int
+from auv_core.mission.items import (
+    POSITIONAL_COMMANDS,
+    Command,
+    Frame,
+    MissionItem,
+    xy_of_int,
+    xy_to_int,
+)
 
 #: MAV_AUTOPILOT_GENERIC and MAV_TYPE_SUBMARINE: the plan's firmwareType and vehicleType.
 FIRMWARE_GENERIC, VEHICLE_SUBMARINE = 0, 12
-_NAV = (Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME)
+_NAV = POSITIONAL_COMMANDS
 
 
 def _plan_number(where: str, value: Any, *, null_ok: bool = True) -> float:

@@ -54,12 +54,26 @@ import numpy as np
 
 from auv_core.kinematics import FloatArray
 from auv_core.mission.errors import MissionError, MissionRefused
-from auv_core.mission.items import Command, Frame, MissionItem, Refusal, xy_of_int
-from auv_core.mission.path import DEFAULT_ACCEPTANCE_M, MissionPath, MissionPathError
+from auv_core.mission.items import (
+    LOITER_COMMANDS,
+    POSITIONAL_COMMANDS,
+    Command,
+    Frame,
+    MissionItem,
+    Refusal,
+    xy_of_int,
+)
+from auv_core.mission.path import DEFAULT_ACCEPTANCE_M, Loop, MissionPath, MissionPathError
 from auv_core.trajectories import ReferenceSample
 from auv_core.vehicle import VehicleParams
 
 DEFAULT_SPEED = 1.0  # m/s before any DO_CHANGE_SPEED: the AUV2000's cruising speed
+#: The orbit radius (m) of a loiter that gives none (param3 0), of NAV_DELAY and of the
+#: return's climb: the autopilot's hold orbit (controller_service/autopilot.py).
+DEFAULT_HOLD_RADIUS_M = 30.0
+#: The most items a mission may fly once its DO_JUMPs are taken (a jump's repeats times the
+#: items it repeats): beyond it the jump is refused.
+MAX_FLOWN_ITEMS = 10_000
 _WGS84_A, _WGS84_F = 6378137.0, 1.0 / 298.257223563
 _E2 = _WGS84_F * (2.0 - _WGS84_F)
 
@@ -171,6 +185,17 @@ class MissionPlan:
     lead: MissionPath | None = None
     acceptance_m: tuple[float, ...] = ()
     warnings: tuple[str, ...] = ()
+    stops_at: int | None = None  # the unlimited loiter or return the plan ends with
+
+    def covers(self, seq: int) -> bool:
+        """Whether item ``seq`` is flown by this plan: not after the unlimited loiter or the
+        return it ends with (a start there needs a plan from that item, ``first=seq``)."""
+        return self.stops_at is None or seq <= self.stops_at
+
+    def point_of_item(self, seq: int) -> int:
+        """The first path point at or after item ``seq`` (len(points) if none): the point a
+        start from ``seq`` heads for (items repeat in the points when a DO_JUMP repeats them)."""
+        return next((k for k, s in enumerate(self.seqs) if s >= seq), len(self.seqs))
 
     @property
     def lead_s(self) -> float:
@@ -201,10 +226,8 @@ class MissionPlan:
 
     def time_of_item(self, seq: int) -> float:
         """Mission time of the first path point at or after item ``seq`` (start from there)."""
-        for s, t in zip(self.seqs, self.arrive_s, strict=True):
-            if s >= seq:
-                return t
-        return self.duration_s
+        k = self.point_of_item(seq)
+        return self.arrive_s[k] if k < len(self.seqs) else self.duration_s
 
     def passed(self, k: int, position: FloatArray) -> bool:
         """Whether ``position`` is past point ``k``'s plane: the plane through the waypoint
@@ -242,6 +265,7 @@ def plan_mission(
     limits: MissionLimits = NO_LIMITS,
     first: int = 0,
     start: Sequence[float] | None = None,
+    hold_radius_m: float = DEFAULT_HOLD_RADIUS_M,
 ) -> MissionPlan:
     """The trajectory of ``items`` from item ``first`` (module docstring); MissionError if none,
     MissionRefused if it asks more than ``limits`` allow.
@@ -249,62 +273,68 @@ def plan_mission(
     ``start`` (north, east, down): begin with a straight transit leg from there to the first
     waypoint, at the first leg's speed. Straight, not part of the path: it is no leg of the
     mission, and one long chord among short ones would turn a sampled curve into corners.
+    ``hold_radius_m``: the orbit of a loiter that gives no radius, of a delay, of a return.
     """
+    _check_items(items, home, limits)
     points: list[tuple[float, float, float]] = []
     seqs: list[int] = []
     speeds: list[float] = []
-    dwell: list[float] = []
+    loops: list[Loop | None] = []
     accept: list[float] = []
+    pending: Loop | None = None  # a delay before any waypoint: flown at the first one
+    stops_at: int | None = None
     speed = DEFAULT_SPEED
-    for item in items:
-        if item.command == Command.DO_CHANGE_SPEED:
+    started = False
+    for item in _flown(items):
+        command = item.command
+        if command == Command.DO_CHANGE_SPEED:
             if item.param2 > 0.0:
-                if item.param2 > limits.max_speed_m_s + 1e-9:
-                    raise _refuse(item.seq, "param2", f"speed {item.param2:.1f} m/s above the "
-                                  f"vehicle's {limits.max_speed_m_s:.1f} m/s "
-                                  f"({limits.speed_source})")  # fmt: skip
-                if item.param2 < limits.min_speed_m_s - 1e-9:
-                    raise _refuse(item.seq, "param2", f"speed {item.param2:.2g} m/s below the "
-                                  f"vehicle's {limits.min_speed_m_s:.1f} m/s "
-                                  "minimum")  # fmt: skip
                 speed = item.param2
             continue
-        if item.command not in (Command.NAV_WAYPOINT, Command.NAV_LOITER_TIME):
-            raise MissionError(f"item {item.seq}: command {item.command} cannot be followed")
-        p = item_position(item, home)
-        if math.hypot(p[0], p[1]) > limits.max_range_m:
-            raise _refuse(item.seq, "x" if abs(p[0]) >= abs(p[1]) else "y",
-                          f"{_m(math.hypot(p[0], p[1]))} m from home, beyond the vehicle's "
-                          f"{limits.max_range_m:.0f} m range")  # fmt: skip
-        if p[2] > limits.max_depth_m:
-            raise _refuse(item.seq, "z", f"depth {_m(p[2])} m below the vehicle's "
-                          f"{limits.max_depth_m:.1f} m maximum")  # fmt: skip
-        if p[2] < limits.min_depth_m:
-            raise _refuse(item.seq, "z", f"depth {_m(p[2])} m above the vehicle's "
-                          f"{limits.min_depth_m:.1f} m minimum")  # fmt: skip
-        if item.seq < first:
-            continue  # its speed items still count: they set the speed in force
-        hold = max(item.param1, 0.0) if item.command == Command.NAV_LOITER_TIME else 0.0
-        radius = item.param2 if item.command == Command.NAV_WAYPOINT else 0.0
-        radius = radius if math.isfinite(radius) and radius > 0.0 else DEFAULT_ACCEPTANCE_M
+        started = started or item.seq >= first
+        if not started or command == Command.DO_JUMP:
+            continue  # before the first item (its speed items still count); a jump is done
+        if command == Command.NAV_DELAY:
+            delay = Loop(hold_radius_m, time_s=max(item.param1, 0.0))
+            if points:
+                loops[-1] = _joined(loops[-1], delay, item.seq)
+            else:
+                pending = _joined(pending, delay, item.seq)
+            continue
+        if command == Command.NAV_RETURN_TO_LAUNCH:
+            depth = points[-1][2] if points else float(start[2]) if start is not None else 0.0
+            surface = max(limits.min_depth_m, 0.0)
+            up = Loop(hold_radius_m, rise_m=surface - depth) if depth > surface else None
+            p = (0.0, 0.0, depth)
+            stops_at = item.seq
+        else:
+            p = item_position(item, home)
+            up = _loop_of(item, hold_radius_m)
+            if command == Command.NAV_LOITER_UNLIM:
+                stops_at = item.seq
         if points and math.dist(points[-1], p) < 0.01:
-            if item.command == Command.NAV_LOITER_TIME:
-                dwell[-1] += hold  # loiter at the waypoint just reached
-                continue
-            raise MissionError(f"item {item.seq}: the same point as the waypoint before it")
-        if points:
-            speeds.append(speed)
-        points.append(p)
-        seqs.append(item.seq)
-        dwell.append(hold)
-        accept.append(radius)
+            if up is None:
+                raise MissionError(f"item {item.seq}: the same point as the waypoint before it")
+            loops[-1] = _joined(loops[-1], up, item.seq)  # loiter at the waypoint just reached
+        else:
+            radius = item.param2 if command == Command.NAV_WAYPOINT else 0.0
+            radius = radius if math.isfinite(radius) and radius > 0.0 else DEFAULT_ACCEPTANCE_M
+            if points:
+                speeds.append(speed)
+            points.append(p)
+            seqs.append(item.seq)
+            loops.append(_joined(pending, up, item.seq) if pending is not None else up)
+            accept.append(radius)
+            pending = None
+        if stops_at is not None:
+            break  # an unlimited loiter, or the return: nothing after it is flown
     if len(points) < 2:
         raise MissionError("a mission needs at least two waypoints to make a trajectory")
     lead = None
     try:
-        path = MissionPath(points, speeds, dwell, acceptance_m=accept,
+        path = MissionPath(points, speeds, acceptance_m=accept,
                            min_turn_radius_m=limits.min_turn_radius_m,
-                           max_climb_rad=limits.max_climb_rad)  # fmt: skip
+                           max_climb_rad=limits.max_climb_rad, loops=loops)  # fmt: skip
         if start is not None and math.dist(points[0], start) >= 0.01:
             here = (float(start[0]), float(start[1]), float(start[2]))
             lead = MissionPath([here, points[0]], [speeds[0]])  # two points: a straight line
@@ -320,7 +350,97 @@ def plan_mission(
             warnings.append(f"the transit to item {seqs[0]} {way} at {math.degrees(climb):.0f} "
                             f"deg, steeper than the vehicle's "
                             f"{math.degrees(limits.max_climb_rad):.0f} deg")  # fmt: skip
-    return MissionPlan(path, tuple(seqs), len(items), lead, tuple(accept), tuple(warnings))
+    return MissionPlan(path, tuple(seqs), len(items), lead, tuple(accept), tuple(warnings),
+                       stops_at)  # fmt: skip
+
+
+def _loop_of(item: MissionItem, hold_radius_m: float) -> Loop | None:
+    """The orbit a loiter item asks for (None for a waypoint)."""
+    if item.command not in LOITER_COMMANDS:
+        return None
+    radius = item.param3 if math.isfinite(item.param3) and item.param3 != 0.0 else hold_radius_m
+    if item.command == Command.NAV_LOITER_TIME:
+        return Loop(radius, time_s=max(item.param1, 0.0))
+    if item.command == Command.NAV_LOITER_TURNS:
+        return Loop(radius, circle_m=item.param1 * 2.0 * math.pi * abs(radius))
+    return Loop(radius, circle_m=math.inf)
+
+
+def _joined(before: Loop | None, after: Loop | None, seq: int) -> Loop | None:
+    """Two loiters at one point: one orbit (the first one's radius) as long as both."""
+    if before is None or after is None:
+        return after if before is None else before
+    return Loop(before.radius_m, before.circle_m + after.circle_m,
+                before.rise_m + after.rise_m, before.time_s + after.time_s)  # fmt: skip
+
+
+def _check_items(items: Sequence[MissionItem], home: Home, limits: MissionLimits) -> None:
+    """Refuse (MissionRefused, naming the item and field) what the vehicle cannot fly, item
+    by item in mission order: every item, flown or not (after an unlimited loiter, before
+    ``first``)."""
+    seqs = {it.seq for it in items}
+    for item in items:
+        if item.command == Command.DO_CHANGE_SPEED:
+            if item.param2 > 0.0:
+                if item.param2 > limits.max_speed_m_s + 1e-9:
+                    raise _refuse(item.seq, "param2", f"speed {item.param2:.1f} m/s above the "
+                                  f"vehicle's {limits.max_speed_m_s:.1f} m/s "
+                                  f"({limits.speed_source})")  # fmt: skip
+                if item.param2 < limits.min_speed_m_s - 1e-9:
+                    raise _refuse(item.seq, "param2", f"speed {item.param2:.2g} m/s below the "
+                                  f"vehicle's {limits.min_speed_m_s:.1f} m/s "
+                                  "minimum")  # fmt: skip
+            continue
+        if item.command == Command.DO_JUMP:
+            if int(item.param1) not in seqs:
+                raise _refuse(item.seq, "param1", f"jumps to item {int(item.param1)}: the "
+                              f"mission has none")  # fmt: skip
+            continue
+        if item.command not in POSITIONAL_COMMANDS:
+            if item.command not in (Command.NAV_DELAY, Command.NAV_RETURN_TO_LAUNCH):
+                raise MissionError(f"item {item.seq}: command {item.command} cannot be followed")
+            continue
+        p = item_position(item, home)
+        if math.hypot(p[0], p[1]) > limits.max_range_m:
+            raise _refuse(item.seq, "x" if abs(p[0]) >= abs(p[1]) else "y",
+                          f"{_m(math.hypot(p[0], p[1]))} m from home, beyond the vehicle's "
+                          f"{limits.max_range_m:.0f} m range")  # fmt: skip
+        if p[2] > limits.max_depth_m:
+            raise _refuse(item.seq, "z", f"depth {_m(p[2])} m below the vehicle's "
+                          f"{limits.max_depth_m:.1f} m maximum")  # fmt: skip
+        if p[2] < limits.min_depth_m:
+            raise _refuse(item.seq, "z", f"depth {_m(p[2])} m above the vehicle's "
+                          f"{limits.min_depth_m:.1f} m minimum")  # fmt: skip
+        radius = abs(item.param3) if math.isfinite(item.param3) else 0.0
+        tightest = 2.0 * limits.min_turn_radius_m  # the way in and out turns on half of it
+        if item.command in LOITER_COMMANDS and 0.0 < radius < tightest - 1e-9:
+            raise _refuse(item.seq, "param3", f"orbit radius {radius:g} m below "
+                          f"{tightest:g} m, twice the vehicle's turn radius (the way in and "
+                          "out of the orbit turns on half its radius)")  # fmt: skip
+
+
+def _flown(items: Sequence[MissionItem]) -> list[MissionItem]:
+    """The items in the order they are flown: each DO_JUMP taken param2 times (its counter
+    starting afresh with the mission), then passed. MissionRefused (naming the jump) if that
+    makes more than MAX_FLOWN_ITEMS."""
+    index = {it.seq: k for k, it in enumerate(items)}
+    left: dict[int, int] = {}
+    out: list[MissionItem] = []
+    k = 0
+    while k < len(items):
+        item = items[k]
+        out.append(item)
+        k += 1
+        if item.command != Command.DO_JUMP:
+            continue
+        count = left.setdefault(item.seq, int(item.param2))
+        if count > 0:
+            left[item.seq] = count - 1
+            k = index[int(item.param1)]
+        if len(out) > MAX_FLOWN_ITEMS:
+            raise _refuse(item.seq, "param2", f"its {int(item.param2)} repeats make the mission "
+                          f"longer than {MAX_FLOWN_ITEMS} items flown")  # fmt: skip
+    return out
 
 
 def _check_path(path: MissionPath, seqs: Sequence[int], accept: Sequence[float],
