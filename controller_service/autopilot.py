@@ -236,6 +236,8 @@ class Autopilot:
             span = 2.0 * np.pi * active.ref.radius_m / active.ref.speed_m_s
         elif isinstance(active.ref, MissionPlan):
             span = max(active.ref.duration_s - active.tau(t), 0.0)
+            if math.isinf(span):  # it ends on an unlimited loiter
+                span = horizon_s
         times = t + np.arange(0.0, span + step_s, step_s)
         return np.array([active.sample(float(u)).eta_d[:3] for u in times])
 
@@ -261,7 +263,7 @@ class Autopilot:
         self.current = current
         plan = self._plan
         if plan is not None:
-            self._next_point = sum(1 for s in plan.seqs if s < current)
+            self._next_point = plan.point_of_item(current)
 
     def set_limits(self, limits: MissionLimits) -> None:
         """New vehicle limits (e.g. GDN_UMAX changed): they apply from the next start."""
@@ -430,6 +432,9 @@ class Autopilot:
             plan = self._plan
             if plan is None:  # unreachable: _mission_ready() said there is one
                 raise MissionError("no mission plan")
+            if not plan.covers(self.current):  # after an unlimited loiter: plan from there
+                plan = plan_mission(self._items, self.home, limits=self.limits,
+                                    first=self.current)  # fmt: skip
             tau0 = plan.time_of_item(self.current)
             here = (float(eta[0]), float(eta[1]), float(eta[2]))
             if float(np.linalg.norm(np.asarray(here) - plan.sample(tau0).eta_d[:3])) > TRANSIT_M:
@@ -444,7 +449,7 @@ class Autopilot:
                 except MissionError as exc:
                     self._say(f"no transit ({exc}): starting on the path", WARNING)
             self._run = plan
-            self._next_point = sum(1 for s in plan.seqs if s < self.current)
+            self._next_point = plan.point_of_item(self.current)
             self._active = _Clocked(plan, t, tau0, MISSION_LEASH)
             self._say(f"mission clock started at t = {t:.3f} s, item {self.current}")
         return self._active
@@ -462,6 +467,8 @@ class Autopilot:
         here = np.asarray(eta[:3], dtype=np.float64)
         while self._next_point <= end:
             k = self._next_point
+            if not plan.reachable(k, tau):
+                break
             miss = float(np.linalg.norm(here - plan.points[k]))
             radius = plan.acceptance_m[k]
             if miss <= radius:

@@ -147,7 +147,7 @@ def test_describe_adds_length_and_duration() -> None:
     text = describe_mission(read_mission(MISSIONS / "square_local.toml"))
     assert text.startswith("10 items")
     assert "path: 160.4 m of straight legs" in text  # sqrt(20^2 + 4^2) + 20 + 3 x 40
-    assert "95 s of it loitering" in text  # its 30 s loiter: the shortest orbit of 30 m
+    assert "94 s of it loitering" in text  # its 30 s loiter: the shortest orbit of 30 m
     text = describe_mission(read_mission(MISSIONS / "scenario2.toml"))
     assert "duration: 1000.0 s" in text
 

@@ -19,8 +19,32 @@ auv_core/mission/items.py) becomes a time-parameterized reference (DESIGN.md §4
   millimetres over the few kilometres of an AUV mission.
 * ``DO_CHANGE_SPEED`` (param2, m/s; -1 leaves it) sets the speed of the legs that follow it:
   a leg takes the speed in force when its end waypoint is read. Before any, ``DEFAULT_SPEED``.
-* ``NAV_LOITER_TIME`` (param1, s) makes the reference wait at its position: at the waypoint
-  just before it when it is there (within 1 cm), else at a new waypoint of its own.
+  A waypoint's hold time (param1) and yaw (param4) are read and ignored: the vehicle cannot
+  stop, and its heading is the path's (a loiter or a delay is how it waits).
+* The loiters are orbits round their point (auv_core/mission/path.py, ``Loop``): out of the
+  point on a half circle, round it, back through it along the next leg, at the speed in force.
+  param3 is the radius (its sign the direction: > 0 starboard, as MAVLink's "clockwise"
+  seen from above; 0 or NaN: ``hold_radius_m``, the autopilot's hold orbit), at least twice
+  the vehicle's minimum turn radius. ``NAV_LOITER_TIME`` (param1, s) orbits at least that long
+  all told; ``NAV_LOITER_TURNS`` (param1 turns) circles that many times; ``NAV_LOITER_UNLIM``
+  never ends: the plan stops there (``stops_at``; its duration is infinite, so the mission
+  never completes by itself) and the operator moves on with DO_SET_MISSION_CURRENT (a start
+  from a later item is planned from that item) or a mode change. An orbit ends where its way
+  back leaves along the next leg, so it lasts a little longer than asked. A loiter at the
+  waypoint just before it (within 1 cm) orbits that waypoint; elsewhere it is a point of its
+  own.
+* ``NAV_DELAY`` (param1, s; the time-of-day form, params 2-4, is refused by
+  auv_core/mission/items.py) orbits the waypoint before it that long, on ``hold_radius_m``
+  (MAVSDK's ``loiter_time_s`` is a NAV_DELAY after its waypoint).
+* ``NAV_RETURN_TO_LAUNCH`` ends the mission as the RTL mode does: a leg home at the depth
+  of the waypoint before it, then a climb to the surface (the vehicle's ``min_depth_m``, or
+  0) on an orbit of ``hold_radius_m`` round home, no steeper than ``max_climb_rad``, a lap at
+  least. Nothing after it is flown.
+* ``DO_JUMP`` (param1: the item, param2: how many times) repeats the items from param1: the
+  mission is flown as if they were written out again (a jump's counter starts afresh with each
+  plan), so the plan's points repeat their seqs. A count of -1 (for ever) is refused by the
+  item check; a jump to no item, or one whose repeats make more than ``MAX_FLOWN_ITEMS`` items
+  flown, is refused here naming the jump.
 
 What the vehicle can fly (:class:`MissionLimits`: the vehicle file's ``[operating]`` table and
 the guidance's surge cap GDN_UMAX) is checked by :func:`plan_mission`, which refuses
@@ -196,6 +220,13 @@ class MissionPlan:
         """The first path point at or after item ``seq`` (len(points) if none): the point a
         start from ``seq`` heads for (items repeat in the points when a DO_JUMP repeats them)."""
         return next((k for k, s in enumerate(self.seqs) if s >= seq), len(self.seqs))
+
+    def reachable(self, k: int, tau: float) -> bool:
+        """Whether point ``k`` can be reached at mission time ``tau``: not while the reference
+        still orbits the point before it (the orbit may pass near it, or its plane)."""
+        if k == 0 or self.path.loop_s[k - 1] == 0.0:
+            return True
+        return tau >= self.depart_s[k - 1]
 
     @property
     def lead_s(self) -> float:
@@ -434,9 +465,10 @@ def _flown(items: Sequence[MissionItem]) -> list[MissionItem]:
         if item.command != Command.DO_JUMP:
             continue
         count = left.setdefault(item.seq, int(item.param2))
-        if count > 0:
-            left[item.seq] = count - 1
-            k = index[int(item.param1)]
+        if count == 0:
+            continue  # done: on past it
+        left[item.seq] = count - 1
+        k = index[int(item.param1)]
         if len(out) > MAX_FLOWN_ITEMS:
             raise _refuse(item.seq, "param2", f"its {int(item.param2)} repeats make the mission "
                           f"longer than {MAX_FLOWN_ITEMS} items flown")  # fmt: skip
