@@ -52,6 +52,7 @@ from auv_core.mission.planner import (
     plan_mission,
 )
 from auv_core.vehicle import load_vehicle_params
+from controller_service.autopilot import ACCEPTED, Autopilot, Mode
 from controller_service.gains import load_gains
 
 LIMITS = mission_limits(load_vehicle_params(), load_gains().guidance.u_max_m_s)
@@ -229,6 +230,49 @@ def test_an_orbit_tighter_than_the_vehicle_can_turn_is_refused() -> None:
     assert exc.value.refusal.field == "param3"
     with pytest.raises(MissionError, match="at least two waypoints"):
         plan_mission([wp(0, 0, 0), delay(1, 5.0)], DEFAULT_HOME, limits=LIMITS)
+
+
+def _fly(ap: Autopilot, t0: float, t1: float, eta: np.ndarray) -> np.ndarray:
+    """Step ``ap`` with a vehicle that is where its reference was a step before."""
+    for t in np.arange(t0, t1, 0.5):
+        ref = ap.step(float(t), eta)
+        if ref is not None:
+            eta = ref.eta_d
+    return eta
+
+
+def test_an_unlimited_loiter_holds_the_mission_until_the_operator_moves_on() -> None:
+    items = [wp(0, 0, 0), wp(1, 40, 0), loiter(2, Command.NAV_LOITER_UNLIM, 0.0, 0.0, 80, 0),
+             wp(3, 80, 60), wp(4, 40, 60)]  # fmt: skip
+    ap = Autopilot(home=DEFAULT_HOME, mission=items, limits=LIMITS)
+    assert ap.arm() == ACCEPTED and ap.start_mission(0, 0) == ACCEPTED
+    eta = _fly(ap, 0.0, 3000.0, np.array([0.0, 0.0, 2.0, 0.0, 0.0, 0.0]))
+    assert ap.reached == [0, 1, 2] and not ap.complete and ap.mode == Mode.MISSION
+    assert np.hypot(eta[0] - 80.0, eta[1]) <= DEFAULT_HOLD_RADIUS_M + 1e-9  # still orbiting
+    assert len(ap.path_ahead(3000.0)) > 0  # an endless plan still has a path ahead to show
+    assert ap.set_current(3) == ACCEPTED  # the operator moves on
+    _fly(ap, 3000.0, 3400.0, eta)
+    assert ap.reached == [0, 1, 2, 3, 4] and ap.complete
+
+
+def test_a_waypoint_inside_an_orbit_is_reached_after_it_not_while_orbiting() -> None:
+    """The next waypoint 15 m on, inside the 30 m orbit: the orbit crosses its plane, but it is
+    reached only once the orbit is over (on the way out of it)."""
+    items = [wp(0, 0, 0), loiter(1, Command.NAV_LOITER_TURNS, 1.0, 0.0, 40, 0), wp(2, 55, 0),
+             wp(3, 80, 0)]  # fmt: skip
+    ap = Autopilot(home=DEFAULT_HOME, mission=items, limits=LIMITS)
+    plan = ap.plan
+    assert plan is not None and ap.arm() == ACCEPTED and ap.start_mission(0, 0) == ACCEPTED
+    eta = np.array([0.0, 0.0, 2.0, 0.0, 0.0, 0.0])
+    t, when = 0.0, {}
+    while not ap.complete and t < 1000.0:
+        ref = ap.step(t, eta)
+        eta = ref.eta_d if ref is not None else eta
+        for seq in ap.reached:
+            when.setdefault(seq, t)
+        t += 0.5
+    assert ap.reached == [0, 1, 2, 3]
+    assert when[2] >= plan.depart_s[1]  # not before the orbit round item 1 is done
 
 
 # -- over the wire -------------------------------------------------------------------------------
