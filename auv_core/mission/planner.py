@@ -328,9 +328,9 @@ def plan_mission(
         if command == Command.NAV_DELAY:
             delay = Loop(hold_radius_m, time_s=max(item.param1, 0.0))
             if points:
-                loops[-1] = _joined(loops[-1], delay, item.seq)
+                loops[-1] = _joined(loops[-1], delay)
             else:
-                pending = _joined(pending, delay, item.seq)
+                pending = _joined(pending, delay)
             continue
         if command == Command.NAV_RETURN_TO_LAUNCH:
             depth = points[-1][2] if points else float(start[2]) if start is not None else 0.0
@@ -346,7 +346,7 @@ def plan_mission(
         if points and math.dist(points[-1], p) < 0.01:
             if up is None:
                 raise MissionError(f"item {item.seq}: the same point as the waypoint before it")
-            loops[-1] = _joined(loops[-1], up, item.seq)  # loiter at the waypoint just reached
+            loops[-1] = _joined(loops[-1], up)  # loiter at the waypoint just reached
         else:
             radius = item.param2 if command == Command.NAV_WAYPOINT else 0.0
             radius = radius if math.isfinite(radius) and radius > 0.0 else DEFAULT_ACCEPTANCE_M
@@ -354,7 +354,7 @@ def plan_mission(
                 speeds.append(speed)
             points.append(p)
             seqs.append(item.seq)
-            loops.append(_joined(pending, up, item.seq) if pending is not None else up)
+            loops.append(_joined(pending, up))
             accept.append(radius)
             pending = None
         if stops_at is not None:
@@ -397,7 +397,7 @@ def _loop_of(item: MissionItem, hold_radius_m: float) -> Loop | None:
     return Loop(radius, circle_m=math.inf)
 
 
-def _joined(before: Loop | None, after: Loop | None, seq: int) -> Loop | None:
+def _joined(before: Loop | None, after: Loop | None) -> Loop | None:
     """Two loiters at one point: one orbit (the first one's radius) as long as both."""
     if before is None or after is None:
         return after if before is None else before
