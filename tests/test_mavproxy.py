@@ -41,7 +41,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from conftest import Processes, auv_ground, scale, wait_for_text
+from conftest import Proc, Processes, auv_ground, scale, wait_for_text
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core.link.codec import decode_mission_item
@@ -135,6 +135,28 @@ def _as_mavproxy_sends(row: list[str]) -> MissionItem:
                        _f32(p4), int(x * scale), int(y * scale), _f32(z))  # fmt: skip
 
 
+def _mavproxy(
+    processes: Processes, tmp_path: Path, port: int, cmd: str, modules: str = "wp"
+) -> Proc:
+    """MAVProxy on ``udpout:127.0.0.1:PORT``, non-interactive, running ``cmd`` (commands
+    separated by ``;``) with only the ``modules`` it needs, its output in ``mavproxy.log``."""
+    # --target-system 1: --cmd runs before MAVProxy has heard a HEARTBEAT, and its
+    # waypoint store is per target system; with the default 0 the plan lands in system
+    # 0's store, the controller's heartbeat then switches the target to 1 and MAVProxy
+    # answers MISSION_REQUEST_INT 0 with "Request for bad waypoint 0 (max 0)".
+    # --default-modules: only what the test uses (the default set also loads adsb,
+    # which needs Pillow, and modules that fetch parameters, fence and rally points).
+    # HOME: MAVProxy creates ~/.mavproxy and runs ~/.mavinit.scr if there is one.
+    # In a session of its own, stopped with whatever it starts: nothing outlives the test.
+    return processes.start([sys.executable, str(MAVPROXY), f"--master=udpout:127.0.0.1:{port}",
+                            "--non-interactive", f"--default-modules={modules}",
+                            "--target-system=1", "--target-component=1",
+                            f"--state-basedir={tmp_path / 'mavproxy'}", f"--cmd={cmd}"],
+                           log="mavproxy.log", new_session=True, cwd=tmp_path,
+                           env={**os.environ, "HOME": str(tmp_path),
+                                "PYTHONUNBUFFERED": "1"})  # fmt: skip
+
+
 @pytest.mark.skipif(not MAVPROXY.exists(), reason=f"no {MAVPROXY.name} next to {sys.executable}")
 @pytest.mark.parametrize("frame", [GLOBAL_RELATIVE_ALT, GLOBAL_RELATIVE_ALT_INT])
 def test_mavproxy_upload_comes_back_from_auv_ground_download(
@@ -150,23 +172,7 @@ def test_mavproxy_upload_comes_back_from_auv_ground_download(
     controller = processes.controller("--mission-store", "none")
     ctl_log = controller.log
     with Relay(controller.ground_port) as relay:
-        # --target-system 1: --cmd runs before MAVProxy has heard a HEARTBEAT, and its
-        # waypoint store is per target system; with the default 0 the plan lands in system
-        # 0's store, the controller's heartbeat then switches the target to 1 and MAVProxy
-        # answers MISSION_REQUEST_INT 0 with "Request for bad waypoint 0 (max 0)".
-        # --default-modules wp: only the mission module (the default set also loads adsb,
-        # which needs Pillow, and modules that fetch parameters, fence and rally points).
-        # HOME: MAVProxy creates ~/.mavproxy and runs ~/.mavinit.scr if there is one.
-        # In a session of its own, stopped with whatever it starts: nothing outlives the test.
-        mavproxy = processes.start([sys.executable, str(MAVPROXY),
-                                    f"--master=udpout:127.0.0.1:{relay.port}",
-                                    "--non-interactive", "--default-modules=wp",
-                                    "--target-system=1", "--target-component=1",
-                                    f"--state-basedir={tmp_path / 'mavproxy'}",
-                                    f"--cmd=wp load {plan}"], log="mavproxy.log",
-                                   new_session=True, cwd=tmp_path,
-                                   env={**os.environ, "HOME": str(tmp_path),
-                                        "PYTHONUNBUFFERED": "1"})  # fmt: skip
+        mavproxy = _mavproxy(processes, tmp_path, relay.port, f"wp load {plan}")
         mp_log = mavproxy.log
         outcome = wait_for_text(ctl_log, ACCEPTED, "upload refused", "upload timed out",
                                 timeout=60.0, what="upload from MAVProxy")  # fmt: skip
@@ -221,3 +227,28 @@ def test_mavproxy_upload_comes_back_from_auv_ground_download(
     assert [a.seq for a, b in zip(got, rounded, strict=True) if a != b] == [3]
     assert (got[3].x, rounded[3].x, got[3].y) == (432545677, 432545678, rounded[3].y)
     assert got[1].command == DO_CHANGE_SPEED and got[1].param2 == 1.0
+
+
+#: HEARTBEAT custom_mode of hold, in PX4's layout (main mode bits 16-23, sub mode bits 24-31):
+#: AUTO (4) . LOITER (3). MAVProxy shows it as a number, "Mode(50593792)": for an autopilot
+#: that is not PX4 it names modes from ArduPilot's table of the vehicle type (ArduSub's for a
+#: submarine), which has no such number.
+AUTO_LOITER = (4 << 16) | (3 << 24)
+
+
+@pytest.mark.skipif(not MAVPROXY.exists(), reason=f"no {MAVPROXY.name} next to {sys.executable}")
+def test_mavproxy_sets_hold_with_its_long_command(processes: Processes, tmp_path: Path) -> None:
+    """MAVProxy's own ``long DO_SET_MODE 1 4 3`` (custom mode enabled, PX4's AUTO.LOITER, as
+    MAVSDK sends for hold) is accepted and MAVProxy announces the new mode from the HEARTBEAT.
+
+    MAVProxy's ``mode NAME`` cannot reach these modes: with autopilot GENERIC it offers
+    ArduSub's names and numbers (STABILIZE 0 ... MANUAL 19, no HOLD), and sends the number as
+    DO_SET_MODE param2 alone, which the vehicle reads as a PX4 main mode (the README's
+    "Ground stations" says which commands to use instead)."""
+    controller = processes.controller("--mission-store", "none")
+    mavproxy = _mavproxy(processes, tmp_path, controller.ground_port, "long DO_SET_MODE 1 4 3",
+                         modules="cmdlong")  # fmt: skip
+    ack = mavproxy.wait_log("Got COMMAND_ACK: DO_SET_MODE: ", timeout=60.0)
+    text = mavproxy.text()
+    assert "Got COMMAND_ACK: DO_SET_MODE: ACCEPTED" in text, (ack, text, controller.text())
+    mavproxy.wait_log(f"Mode Mode({AUTO_LOITER})", timeout=60.0)
