@@ -96,13 +96,21 @@ MISSION = (
     Waypoint(20.0, 20.0, 3.0),
     Waypoint(-5.0, 0.0, START_DEPTH_M),
 )
-#: Where the lockstep flight sends the vehicle with goto_location, far enough from home that
-#: coming back within RETURNED_M of it shows that return-to-launch went home.
-GOTO = (-5.0, 35.0, START_DEPTH_M)
-ARRIVED_M = 5.0  # horizontal distance to a goto point that counts as there
-RETURNED_M = 10.0  # horizontal distance to home that counts as back
-#: Simulated time paused in hold: in lockstep longer than the rest of the mission would take.
-PAUSE_S = {"lockstep": 100.0, "realtime": 3.0}
+#: Where the lockstep flight sends the vehicle with goto_location (north, east, depth), 100 m
+#: from where the mission ends: the vehicle goes there and orbits it (DO_REPOSITION, as PX4's
+#: reposition does), at the hold radius (30 m), so coming within ORBITING_M of it shows the
+#: goto, and coming back within RETURNED_M of home afterwards the return to launch.
+GOTO = (-5.0, 100.0, START_DEPTH_M)
+ORBITING_M = 40.0
+RETURNED_M = 10.0
+#: GLOBAL_POSITION_INT per second of wall time while flying: in lockstep the vehicle covers
+#: tens of metres in a wall second, and the waits on its position must not miss it.
+POSITION_HZ = 50.0
+#: The pause: once MAVSDK's progress reaches this item (in lockstep the one after the loiter,
+#: with 52 m of legs left, about 47 s), for this much simulated time: in lockstep longer than
+#: the rest of the mission would take, so a pause that did not hold would show.
+PAUSE_AT = {"lockstep": 2, "realtime": 1}
+PAUSE_S = {"lockstep": 60.0, "realtime": 3.0}
 
 
 # -- a MAVSDK ground station ------------------------------------------------------------------
@@ -120,6 +128,7 @@ class Station:
     param: ParamAsync
     log: deque[str]
     procs: tuple[Proc, ...]
+    home_seen: Home | None = None
 
     def run(self, work: Awaitable[T], timeout: float = 60.0, what: str = "") -> T:
         """The result of ``work``, or AssertionError (with MAVSDK's latest log and the
@@ -154,9 +163,12 @@ class Station:
         return self.run(scan(), timeout, what)
 
     def home(self) -> Home:
-        h = self.first(self.telemetry.subscribe_home(), lambda h: math.isfinite(h.latitude_deg),
-                       "home position")  # fmt: skip
-        return Home(h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)
+        """Home as MAVSDK reports it (HOME_POSITION comes every 5 s: the first one is kept)."""
+        if self.home_seen is None:
+            h = self.first(self.telemetry.subscribe_home(),
+                           lambda h: math.isfinite(h.latitude_deg), "home position")  # fmt: skip
+            self.home_seen = Home(h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)
+        return self.home_seen
 
     def mode(self, mode: FlightMode) -> None:
         self.first(self.telemetry.subscribe_flight_mode(), lambda m: m == mode, f"mode {mode.name}")
@@ -349,14 +361,16 @@ def _fly(station: Station, *, whole: bool) -> None:
     home = station.home()
     station.run(mission.upload_mission(mission_plan(home)), what="upload_mission")
     total = len(MISSION)
-    battery0 = station.run(tel.battery())
+    battery0 = station.first(tel.subscribe_battery(), lambda b: b.voltage_v > 0.0, "battery")
 
+    station.run(tel.set_rate_position(POSITION_HZ), what="set_rate_position")
     station.run(action.arm(), what="arm")
     station.armed(True)
     station.run(mission.start_mission(), what="start_mission")
     station.mode(FlightMode.MISSION)
-    station.first(mission.subscribe_mission_progress(), lambda p: p.current >= 1,
-                  "first item reached")  # fmt: skip
+    pause_at = PAUSE_AT[station.timing]
+    station.first(mission.subscribe_mission_progress(), lambda p: p.current >= pause_at,
+                  f"item {pause_at} current")  # fmt: skip
 
     # Paused for longer than the rest of the mission takes: it does not end meanwhile.
     station.run(mission.pause_mission(), what="pause_mission")
@@ -383,8 +397,8 @@ def _fly(station: Station, *, whole: bool) -> None:
         station.run(action.goto_location(lat, lon, home.alt_m - target[2], math.nan),
                     what="goto_location")  # fmt: skip
         to_target = station.horizontal_m(home, target[0], target[1])
-        station.first(tel.subscribe_position(), lambda p: to_target(p) < ARRIVED_M,
-                      f"within {ARRIVED_M:g} m of the goto point", timeout=120.0)  # fmt: skip
+        station.first(tel.subscribe_position(), lambda p: to_target(p) < ORBITING_M,
+                      f"within {ORBITING_M:g} m of the goto point", timeout=120.0)  # fmt: skip
     station.run(action.return_to_launch(), what="return_to_launch")
     station.mode(FlightMode.RETURN_TO_LAUNCH)
     if whole:
