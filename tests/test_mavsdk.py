@@ -33,9 +33,12 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
+import os
+import sys
 from collections import deque
 from collections.abc import AsyncIterator, Awaitable, Callable, Iterator
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TypeVar
 
 import pytest
@@ -57,6 +60,7 @@ from mavsdk.plugins.param import ParamError, ParamResult  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode  # noqa: E402
 
 T = TypeVar("T")
+README = Path(__file__).parents[1] / "README.md"
 
 #: Where the vehicle starts: at rest, 2 m deep, heading north, at the home origin.
 START_DEPTH_M = 2.0
@@ -128,6 +132,7 @@ class Station:
     param: ParamAsync
     log: deque[str]
     procs: tuple[Proc, ...]
+    ground: str  # the controller's ground port, HOST:PORT
     home_seen: Home | None = None
 
     def run(self, work: Awaitable[T], timeout: float = 60.0, what: str = "") -> T:
@@ -222,7 +227,7 @@ def connect(timing: str, ground: str, procs: tuple[Proc, ...]) -> Station:
     sdk, system = loop.run_until_complete(start())
     assert system is not None, f"MAVSDK found no autopilot at {ground}:\n" + "\n".join(log)
     return Station(timing, loop, sdk, system, TelemetryAsync(system), MissionAsync(system),
-                   ActionAsync(system), ParamAsync(system), log, procs)  # fmt: skip
+                   ActionAsync(system), ParamAsync(system), log, procs, ground)  # fmt: skip
 
 
 @pytest.fixture(scope="module", params=["lockstep", "realtime"])
@@ -440,6 +445,30 @@ def _follow_to_the_end(station: Station, total: int) -> list[float]:
     out = [a for a in angles if not all(-180.0 <= v <= 180.0 for v in a)]
     assert not out, f"{len(out)} of {len(angles)} attitudes out of range, e.g. {out[:3]}"
     return [yaw for _, _, yaw in angles]
+
+
+def readme_script() -> str:
+    """The MAVSDK script of the README's "Ground stations" section (its first python block)."""
+    section = README.read_text().split("\n## Ground stations\n", 1)[1].split("\n## ", 1)[0]
+    return section.split("```python\n", 1)[1].split("\n```", 1)[0]
+
+
+@pytest.mark.slow
+def test_readme_script_flies(station: Station, processes: Processes, tmp_path: Path) -> None:
+    """The README's MAVSDK script, run as a user runs it, flies its mission to the end and
+    comes back to the surface (in lockstep; in real time it would take minutes). Slow (30-90
+    s): its calls are the flight test's, this guards the README against drifting from them."""
+    if station.timing != "lockstep":
+        pytest.skip("the README's mission takes minutes in real time")
+    script = tmp_path / "fly.py"
+    script.write_text(readme_script())
+    fly = processes.start([sys.executable, str(script), f"udpout://{station.ground}"],
+                          log="fly.log", env={**os.environ, "PYTHONUNBUFFERED": "1"})  # fmt: skip
+    code = fly.wait(timeout=300.0)
+    out = fly.text()
+    assert code == 0, out[-3000:]
+    assert "mission done: 3/3" in out and "back at the surface, disarmed" in out, out[-3000:]
+    station.armed(False)  # as this station sees it too
 
 
 def test_action_refusal_is_reported(station: Station) -> None:
