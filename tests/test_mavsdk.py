@@ -175,6 +175,13 @@ class Station:
             self.home_seen = Home(h.latitude_deg, h.longitude_deg, h.absolute_altitude_m)
         return self.home_seen
 
+    def battery(self) -> Any:
+        """The first battery reading with the charge drawn (BATTERY_STATUS). Until the
+        simulator's battery has reported, SYS_STATUS says "voltage unknown" (UINT16_MAX), which
+        MAVSDK 4.1 shows as 65.535 V."""
+        return self.first(self.telemetry.subscribe_battery(),
+                          lambda b: math.isfinite(b.capacity_consumed_ah), "battery")  # fmt: skip
+
     def mode(self, mode: FlightMode) -> None:
         self.first(self.telemetry.subscribe_flight_mode(), lambda m: m == mode, f"mode {mode.name}")
 
@@ -297,8 +304,9 @@ def test_telemetry_at_rest(station: Station) -> None:
     assert abs(att.yaw_deg) < 5.0, vars(att)  # heading north, as it starts
     assert station.run(tel.flight_mode()) == FlightMode.MANUAL, station.said()
     assert station.run(tel.armed()) is False
-    battery = station.first(tel.subscribe_battery(), lambda b: b.voltage_v > 0.0, "battery")
-    assert 0.0 < battery.remaining_percent <= 100.0, vars(battery)
+    battery = station.battery()
+    assert 0.0 < battery.voltage_v < 65.0 and 0.0 < battery.remaining_percent <= 100.0, (
+        vars(battery))  # fmt: skip
     health = station.first(tel.subscribe_health(),
                            lambda h: h.is_global_position_ok and h.is_home_position_ok,
                            "health: global position and home")  # fmt: skip
@@ -366,7 +374,7 @@ def _fly(station: Station, *, whole: bool) -> None:
     home = station.home()
     station.run(mission.upload_mission(mission_plan(home)), what="upload_mission")
     total = len(MISSION)
-    battery0 = station.first(tel.subscribe_battery(), lambda b: b.voltage_v > 0.0, "battery")
+    battery0 = station.battery()
 
     station.run(tel.set_rate_position(POSITION_HZ), what="set_rate_position")
     station.run(action.arm(), what="arm")
