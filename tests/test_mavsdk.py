@@ -86,7 +86,7 @@ class Waypoint:
         lat, lon = home.global_of(self.north_m, self.east_m)
         return MissionItem(latitude_deg=lat, longitude_deg=lon,
                            relative_altitude_m=-self.depth_m, speed_m_s=self.speed_m_s,
-                           # MAVSDK refuses to fly through an item that loiters.
+                           # MAVSDK warns that flying through and loitering conflict.
                            is_fly_through=self.loiter_time_s is None,
                            loiter_time_s=self.loiter_time_s,
                            acceptance_radius_m=self.acceptance_radius_m)  # fmt: skip
