@@ -14,12 +14,14 @@ LOITER, 4 MISSION, 5 RTL), which is why the controller reports its modes in PX4'
 layout (MAVSDK drives every non-ArduPilot autopilot so); ``set_current_speed`` is
 COMMAND_LONG 178; ``goto_location`` is COMMAND_INT 192 DO_REPOSITION (altitude AMSL). A
 mission item becomes a NAV_WAYPOINT in frame 3 (MAV_FRAME_GLOBAL_RELATIVE_ALT: lat/lon degE7,
-altitude relative to home, so a depth is a negative ``relative_altitude_m``; param1 0 when it
-flies through, param2 its acceptance radius, param4 its yaw, NaN when free), followed by a
-DO_CHANGE_SPEED (frame 2, MAV_FRAME_MISSION) when the item sets ``speed_m_s`` and a NAV_DELAY
-(frame 2) when it sets ``loiter_time_s``. A refused PARAM_SET is retried six times and then
-reported as TIMEOUT, unless the vehicle answers PARAM_ERROR, which MAVSDK reports as the error
-it names (VALUE_OUT_OF_RANGE, DOES_NOT_EXIST).
+altitude relative to home, so a depth is a negative ``relative_altitude_m``; param1 the hold,
+0 when it flies through and 0.5 s otherwise, param2 its acceptance radius, param4 its yaw, NaN
+when free), followed by a DO_CHANGE_SPEED (frame 2, MAV_FRAME_MISSION) when the item sets
+``speed_m_s`` and a NAV_DELAY (frame 2) when it sets ``loiter_time_s``; MAVSDK warns when an
+item both flies through and loiters, and needs nothing else of the other fields (NaN, NONE and
+its defaults come back from a download as they went). A refused PARAM_SET is retried six
+times and then reported as TIMEOUT, unless the vehicle answers PARAM_ERROR, which MAVSDK
+reports as the error it names (VALUE_OUT_OF_RANGE, DOES_NOT_EXIST).
 
 The lockstep simulator runs as fast as the two processes exchange messages once the vehicle
 follows something, so every wait here is on MAVSDK's own streams (mission progress, position,
