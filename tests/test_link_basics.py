@@ -14,7 +14,7 @@ from typing import Any
 import pytest
 from conftest import HOST, Controller, Processes, auv_ground, free_port, scale
 from lossy_proxy import LossyProxy
-from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import development as mavlink  # the link's dialect: CURRENT_MODE too
 
 from auv_core.link.endpoint import Endpoint, parse_address
 from controller_service.parameters import IDS
