@@ -47,8 +47,9 @@ from ground_tools.session import LinkError, Session, result_name
 from ground_tools.studies import ProgressBar, format_report
 from vehicle_sim.truthlog import field, read_table
 
-REPO = Path(__file__).resolve().parents[1]
-DEFAULT_MISSION = REPO / "missions" / "scenario2.toml"
+# ground_tools/missions links to the top-level missions/ and ships as package data, so the
+# default is there in a checkout and in every install alike.
+DEFAULT_MISSION = Path(__file__).resolve().parent / "missions" / "scenario2.toml"
 PROGRESS_TIMEOUT_S = 120.0
 
 
