@@ -8,24 +8,31 @@
 * :func:`write_truth` puts the simulator's ground truth (the disturbance it applied) of a process
   run into a second file with the controller's recording id, so the viewer merges the two.
 * :func:`inspect` opens the viewer that ships with the SDK (bound to 127.0.0.1), or renders
-  one screenshot headlessly where a Vulkan driver is installed.
+  one screenshot headlessly where a Vulkan driver is installed, once the viewer has loaded
+  every file and drawn it (:func:`_settled_screenshot`).
 * :func:`report` prints Table 3 of a recording or of the plain-data logs (the controller's
   flight log, ``reproduce --out`` NPZ files), and draws the paper's figures as PNG files.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import shutil
+import signal
 import socket
 import subprocess
 import sys
+import tempfile
+import time
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from auv_core.files import write_atomic
 from auv_core.kinematics import FloatArray
 from auv_core.tablelog import SUFFIXES
 from controller_service.telemetry import (
@@ -160,20 +167,94 @@ def inspect(paths: list[Path], screenshot: Path | None = None, *, size: str = "1
     for p in paths:
         if not p.exists():
             raise RecordingError(f"{p}: no such file")
-    cmd = [viewer(), *map(str, paths), "--bind", "127.0.0.1", "--port", str(_free_tcp_port())]
+    port = _free_tcp_port()
+    cmd = [viewer(), *map(str, paths), "--bind", "127.0.0.1", "--port", str(port)]
     if screenshot is None:
         return subprocess.call(cmd)
-    screenshot.parent.mkdir(parents=True, exist_ok=True)
-    res = subprocess.run([*cmd, "--headless", "--screenshot-to", str(screenshot),
-                          "--window-size", size], capture_output=True, text=True, timeout=300,
-                         check=False)  # fmt: skip
-    if res.returncode != 0 or not screenshot.exists():
-        tail = (res.stderr or res.stdout).strip().splitlines()[-1:] or [""]
-        print(f"auv-ground inspect: no screenshot ({tail[0][:200]})\n{VULKAN_HINT}",
-              file=sys.stderr)  # fmt: skip
-        return 1
+    with tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen([*cmd, "--headless", "--window-size", size],
+                                stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=err,
+                                start_new_session=True)  # fmt: skip
+        try:
+            png = _settled_screenshot(proc, f"rerun+http://127.0.0.1:{port}/proxy")
+        except RecordingError as exc:
+            err.seek(0)
+            tail = err.read().decode(errors="replace").strip().splitlines()[-1:] or [""]
+            print(f"auv-ground inspect: no screenshot: {exc} ({tail[0][:200]})\n{VULKAN_HINT}",
+                  file=sys.stderr)  # fmt: skip
+            return 1
+        finally:
+            _stop_viewer(proc)
+    write_atomic(screenshot, png)
     print(f"wrote {screenshot}")
     return 0
+
+
+#: How long a headless viewer may take to answer, to load the files, and to paint them all.
+VIEWER_START_S, LOAD_S, PAINT_S = 60.0, 300.0, 120.0
+
+
+def _settled_screenshot(proc: subprocess.Popen[bytes], url: str) -> bytes:
+    """The viewer's picture once it has loaded every file and stopped changing.
+
+    The viewer's own ``--screenshot-to`` paints after a fixed number of frames: with a
+    recording of some megabytes that is before the chunks are in, and every time series is
+    still "Loading...". So wait until the viewer says nothing is loading and its recordings
+    have data on a timeline, then take pictures until two in a row are the same (the plots
+    have fetched their data and finished fitting their axes, the start-up notes have gone).
+    """
+    from rerun.experimental import ViewerClient
+
+    def alive() -> None:
+        if proc.poll() is not None:
+            raise RecordingError(f"the headless viewer exited with {proc.returncode}")
+
+    deadline = time.monotonic() + VIEWER_START_S
+    while True:
+        alive()
+        try:
+            client = ViewerClient.connect(url)
+            state = client.get_state()
+            break
+        except ConnectionError as exc:  # not listening yet
+            if time.monotonic() > deadline:
+                raise RecordingError(f"the headless viewer did not answer: {exc}") from exc
+            time.sleep(0.2)
+    deadline = time.monotonic() + LOAD_S
+    while (
+        state.loading
+        or not state.recordings
+        or not all(any(tl.end is not None for tl in rec.timelines) for rec in state.recordings)
+    ):
+        alive()
+        if time.monotonic() > deadline:
+            raise RecordingError(f"still loading after {LOAD_S:g} s")
+        time.sleep(0.2)
+        state = client.get_state()
+    deadline = time.monotonic() + PAINT_S
+    last = client.take_screenshot()
+    while True:
+        alive()
+        png = client.take_screenshot()
+        if png == last:
+            return png
+        if time.monotonic() > deadline:
+            print(f"auv-ground inspect: the picture still changes after {PAINT_S:g} s; "
+                  "writing the latest", file=sys.stderr)  # fmt: skip
+            return png
+        last = png
+
+
+def _stop_viewer(proc: subprocess.Popen[bytes]) -> None:
+    """The headless viewer and its child (the SDK's launcher starts the binary) stopped."""
+    for sig in (signal.SIGTERM, signal.SIGKILL):
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, sig)
+        try:
+            proc.wait(timeout=10.0)
+            return
+        except subprocess.TimeoutExpired:
+            continue
 
 
 # -- reports ---------------------------------------------------------------------------------

@@ -14,8 +14,9 @@ def register(sub: Any) -> None:
         help="open recordings (.rrd) in the rerun viewer, or render a screenshot",
         description="Open one or more .rrd files in the viewer that ships with rerun-sdk 0.41\n"
         "(files of one run share a recording id and merge). The viewer binds 127.0.0.1.\n"
-        "--screenshot renders one PNG headlessly; that needs a Vulkan driver (a software one,\n"
-        "mesa-vulkan-drivers, works without a GPU).",
+        "--screenshot renders one PNG headlessly, once the viewer has loaded every file and\n"
+        "drawn it (the picture has stopped changing); that needs a Vulkan driver (a software\n"
+        "one, mesa-vulkan-drivers, works without a GPU).",
         formatter_class=argparse.RawTextHelpFormatter,
     )
     ins.add_argument("files", nargs="+", type=Path, metavar="FILE.rrd")
