@@ -4,7 +4,9 @@
 
 FROM python:3.11-slim-bookworm AS build
 WORKDIR /src
-COPY pyproject.toml README.md ./
+COPY pyproject.toml README.md LICENSE ./
+# ground_tools/missions links to ../missions: the shipped missions are package data.
+COPY missions ./missions
 COPY auv_core ./auv_core
 COPY vehicle_sim ./vehicle_sim
 COPY controller_service ./controller_service
@@ -16,7 +18,13 @@ RUN python -m venv /opt/auv \
 FROM python:3.11-slim-bookworm
 LABEL org.opencontainers.image.title="auv-stack" \
       org.opencontainers.image.description="AFtFoNTSMC controller stack and AUV2000 simulator over MAVLink"
-RUN useradd --create-home --uid 10001 --shell /usr/sbin/nologin auv \
+# tini as PID 1: the kernel gives PID 1 no default signal actions, and the viewer's launcher
+# (the `rerun` script) sets none for SIGTERM, so without an init every `docker stop` of the
+# viewer waited out the grace period and ended in SIGKILL. tini passes the signal on, and reaps.
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends tini=0.19.0-1+b3 \
+    && rm -rf /var/lib/apt/lists/* \
+    && useradd --create-home --uid 10001 --shell /usr/sbin/nologin auv \
     && mkdir -p /data /config \
     && chown auv:auv /data
 COPY --from=build /opt/auv /opt/auv
@@ -28,12 +36,17 @@ ENV PATH=/opt/auv/bin:$PATH \
     PYTHONUNBUFFERED=1 \
     HOME=/home/auv
 USER 10001:10001
+# rerun's opt-out of its usage analytics, for this user (rerun-sdk's documented switch): a fresh
+# container otherwise prints the analytics banner on the viewer's first start.
+RUN rerun analytics disable > /dev/null
 WORKDIR /data
 VOLUME ["/data"]
-# The controller's ground port (UDP) and the simulator's vehicle port (UDP).
-EXPOSE 14550/udp 14560/udp
+# The controller's ground port (UDP), the simulator's vehicle port (UDP), and the viewer's web
+# page (9090) and gRPC server (9876) that the controller streams to.
+EXPOSE 14550/udp 14560/udp 9090/tcp 9876/tcp
 # Alive means: it answers a ground station's HEARTBEAT with its own (compose sets the port
 # for each service; this default asks the controller).
 HEALTHCHECK --interval=30s --timeout=10s --start-period=60s --retries=3 \
     CMD ["auv-ground", "ping", "--connect", "127.0.0.1:14550", "--timeout", "5"]
+ENTRYPOINT ["/usr/bin/tini", "--"]
 CMD ["auv-ground", "--help"]

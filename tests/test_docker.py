@@ -172,3 +172,41 @@ def test_dockerignore_keeps_local_state_out_of_the_context() -> None:
     copied = re.findall(r"^COPY (?!--from)(\S+)", (DOCKER / "Dockerfile").read_text(), re.M)
     for src in copied:
         assert src.rstrip("/") not in ignored, src
+
+
+def test_the_image_exposes_its_ports_passes_signals_on_and_builds_from_the_sources() -> None:
+    text = (DOCKER / "Dockerfile").read_text()
+    exposed = {p for line in text.splitlines() if line.startswith("EXPOSE ") for p in
+               line.split()[1:]}  # fmt: skip
+    services = _compose()["services"]
+    ctl, sim, viewer = (_command(services[n]) for n in ("controller", "sim", "viewer"))
+    wanted = {f"{_flag(ctl, '--ground').rsplit(':', 1)[1]}/udp",
+              f"{_flag(sim, '--listen').rsplit(':', 1)[1]}/udp",
+              f"{_flag(viewer, '--web-viewer-port')}/tcp",
+              f"{_flag(viewer, '--port')}/tcp"}  # fmt: skip
+    assert wanted <= exposed, (wanted, exposed)
+    # PID 1 is an init that passes SIGTERM on (the viewer's launcher sets no handler, and the
+    # kernel gives PID 1 no default action: `docker stop` waited out the grace period).
+    assert 'ENTRYPOINT ["/usr/bin/tini", "--"]' in text
+    assert "RUN rerun analytics disable" in text  # rerun's banner off in fresh containers
+    # The build stage has everything the wheel is built from (tests/test_wheel.py builds the
+    # same set): the package data, the licence, and missions/ that ground_tools/missions links.
+    build = text.split("\nFROM ", 2)[1]
+    copied = {src for src in re.findall(r"^COPY (?!--from)(.+) \S+$", build, re.M)
+              for src in src.split()}  # fmt: skip
+    for src in (
+        "pyproject.toml",
+        "README.md",
+        "LICENSE",
+        "missions",
+        "auv_core",
+        "vehicle_sim",
+        "controller_service",
+        "ground_tools",
+    ):
+        assert src in copied, src
+    # The README names the base image the Dockerfile really uses.
+    bases = set(re.findall(r"^FROM (\S+)", text, re.M))
+    readme = (ROOT / "README.md").read_text()
+    for base in bases:
+        assert f"`{base}`" in readme, base
