@@ -10,6 +10,7 @@
 #
 #   ENGINE          the engine's CLI (default docker; podman works the same)
 #   BUILD_FLAGS     extra `build` flags (default --network host)
+#   BUILD=0         run an image already built as auv-stack:check instead of building it
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -38,11 +39,13 @@ cleanup() {
 trap cleanup EXIT
 cleanup
 
-t0=$(now)
-# shellcheck disable=SC2086  # BUILD_FLAGS is a list of flags
-"$ENGINE" build $BUILD_FLAGS -f docker/Dockerfile -t "$TAG" .
-say "built $TAG in $(since "$t0") s, $("$ENGINE" image inspect -f '{{.Size}}' "$TAG" |
-    awk '{ printf "%.2f GB", $1 / 1e9 }')"
+if [ "${BUILD:-1}" != 0 ]; then
+    t0=$(now)
+    # shellcheck disable=SC2086  # BUILD_FLAGS is a list of flags
+    "$ENGINE" build $BUILD_FLAGS -f docker/Dockerfile -t "$TAG" .
+    say "built $TAG in $(since "$t0") s"
+fi
+say "$TAG: $("$ENGINE" image inspect -f '{{.Size}}' "$TAG" | awk '{ printf "%.2f GB", $1 / 1e9 }')"
 
 run() {  # run NAME HEALTH-PORT-OR-NONE COMMAND...: a detached service like compose's
     local name=$1 port=$2
@@ -55,8 +58,9 @@ run() {  # run NAME HEALTH-PORT-OR-NONE COMMAND...: a detached service like comp
     "$ENGINE" run -d --name "$NAME-$name" --network host -v "$NAME-data:/data" \
         -v "$PWD/docker/config:/config:ro" "${health[@]}" "$TAG" "$@" >/dev/null
 }
-ground() {  # the one-shot ground container of compose.yaml's "ground" profile
-    "$ENGINE" run --rm --network host -v "$NAME-data:/data" "$TAG" auv-ground "$@"
+ground() {  # auv-ground beside the controller (a new container per command costs a copy of
+    # the image on some storage drivers; the one-shot container is run once, for the upload)
+    "$ENGINE" exec "$NAME-controller" auv-ground "$@"
 }
 wait_healthy() {
     local name=$NAME-$1 t=$(now) state
@@ -74,7 +78,11 @@ wait_healthy() {
 }
 
 run viewer none rerun --serve-web --bind 127.0.0.1 --port "$GRPC" --web-viewer-port "$WEB"
-run sim "$VEHICLE" auv-sim --listen "127.0.0.1:$VEHICLE" --realtime --scenario 2 \
+# No health check on the simulator: it serves its one controller only (vehicle_sim/node.py,
+# link/binding.py) and ignores a ground station's ping, so compose.yaml's `auv-ground ping`
+# check of the sim never passes. That the sim steps is seen below: the controller is healthy
+# and its status shows simulated time.
+run sim none auv-sim --listen "127.0.0.1:$VEHICLE" --realtime --scenario 2 \
     --initial-state 0,0,2,0,0,0 --duration 86400 --seed 1 --control-rate 100 \
     --truth-log /data/truth.arrows
 run controller "$GROUND" auv-controller --vehicle "127.0.0.1:$VEHICLE" \
@@ -82,19 +90,20 @@ run controller "$GROUND" auv-controller --vehicle "127.0.0.1:$VEHICLE" \
     --home 43.2,5.3,0 --gains /config/gains.toml --save-gains /data/gains.toml \
     --mission-store /data/mission.waypoints \
     --rerun "connect:rerun+http://127.0.0.1:$GRPC/proxy" --flight-log /data/flight.arrows
-wait_healthy sim
 wait_healthy controller
 
 at="--connect 127.0.0.1:$GROUND"
 # shellcheck disable=SC2086  # $at is two words
 {
-    ground mission upload /opt/auv/missions/scenario2.toml $at
+    # compose.yaml's "ground" profile: a one-shot container that uploads the mission
+    "$ENGINE" run --rm --network host "$TAG" \
+        auv-ground mission upload /opt/auv/missions/scenario2.toml $at
     ground arm $at
     ground start $at
     ground status --once $at
     ground param get GDN_UMAX $at
 }
-"$ENGINE" run --rm --network host "$TAG" python -c \
+"$ENGINE" exec "$NAME-viewer" python -c \
     "import urllib.request; urllib.request.urlopen('http://127.0.0.1:$WEB', timeout=10)"
 say "the viewer's page answers on $WEB"
 
