@@ -31,6 +31,7 @@ from auv_core.mission.planner import DEFAULT_HOME, mission_limits, plan_mission
 from auv_core.trajectories import scenario_initial_eta
 from auv_core.vehicle import load_vehicle_params
 from controller_service.gains import load_gains
+from ground_tools.commands.demo import DEFAULT_MISSION
 from ground_tools.metrics import run_metrics
 from ground_tools.recordings import write_truth
 from ground_tools.run import (
@@ -47,9 +48,6 @@ from ground_tools.session import LinkError, Session, result_name
 from ground_tools.studies import ProgressBar, format_report
 from vehicle_sim.truthlog import field, read_table
 
-# ground_tools/missions links to the top-level missions/ and ships as package data, so the
-# default is there in a checkout and in every install alike.
-DEFAULT_MISSION = Path(__file__).resolve().parent / "missions" / "scenario2.toml"
 PROGRESS_TIMEOUT_S = 120.0
 
 

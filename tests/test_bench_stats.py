@@ -85,12 +85,9 @@ def test_help_imports_none_of_the_heavy_packages() -> None:
 
 def test_what_the_parser_writes_out_matches_its_home() -> None:
     from ground_tools.commands import DISTURBANCES
-    from ground_tools.commands.demo import DEFAULT_MISSION
-    from ground_tools.demo import DEFAULT_MISSION as DEMO_MISSION
     from vehicle_sim.disturbances import NAMES
 
     assert tuple(sorted(NAMES)) == DISTURBANCES
-    assert DEFAULT_MISSION == DEMO_MISSION
 
 
 def test_a_cold_cache_is_said_before_the_compile(tmp_path: Path) -> None:

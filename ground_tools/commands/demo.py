@@ -6,9 +6,10 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-#: ground_tools.demo.DEFAULT_MISSION, here so that --help need not import the demo and its
-#: numpy and scipy (tests/test_bench_stats.py holds the two together).
-DEFAULT_MISSION = Path(__file__).resolve().parents[2] / "missions" / "scenario2.toml"
+#: The demo's mission (ground_tools.demo uses it), here so that --help need not import the demo
+#: and its numpy and scipy. ground_tools/missions links to the top-level missions/ and ships as
+#: package data, so the default is there in a checkout and in every install alike.
+DEFAULT_MISSION = Path(__file__).resolve().parents[1] / "missions" / "scenario2.toml"
 
 
 def register(sub: Any) -> None:
