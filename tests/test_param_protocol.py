@@ -230,7 +230,7 @@ class _Vehicle:
             for msg, addr in self.ep.poll(0.02):
                 req = parse_command(msg)
                 if req is not None and req.command == REQUEST_MESSAGE and req.params[0] == 148:
-                    self.ep.send(autopilot_version(), to=addr)
+                    self.ep.send(autopilot_version((0, 1, 0), 1), to=addr)
                 for reply, peer in self.server.handle(msg, addr):
                     if not self.drop(reply):
                         self.ep.send(reply, to=peer)  # peer None: every ground peer
@@ -365,7 +365,7 @@ def test_the_client_uses_the_encoding_the_vehicle_announces(
     station = Endpoint.connect(other.local_address, sysid=255, compid=190)
     try:
         assert param_client.encoding_of(station, 0.2) is Encoding.C_CAST  # silent
-        c_cast = autopilot_version()
+        c_cast = autopilot_version((0, 1, 0), 1)
         c_cast.capabilities = mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
         station.send(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 4, 3))  # heard: a peer
         deadline = time.monotonic() + scale(10.0)
