@@ -66,6 +66,7 @@ from auv_core.kinematics import FloatArray
 from auv_core.mission.errors import MissionError
 from auv_core.mission.items import Command, Frame, MissionItem, xy_to_int
 from auv_core.mission.planner import (
+    DEFAULT_HOLD_RADIUS_M,
     DEFAULT_SPEED,
     NO_LIMITS,
     Home,
@@ -103,7 +104,7 @@ class Orbit:
 
     start: tuple[float, float, float]
     psi0: float
-    radius_m: float = 30.0
+    radius_m: float = DEFAULT_HOLD_RADIUS_M
     speed_m_s: float = 1.0
 
     def sample(self, t: float) -> ReferenceSample:
@@ -240,7 +241,7 @@ class Autopilot:
         mission: Sequence[MissionItem] = (),
         scenario: Reference | None = None,
         autostart: bool = False,
-        hold_radius_m: float = 30.0,
+        hold_radius_m: float = DEFAULT_HOLD_RADIUS_M,
         hold_speed_m_s: float = 1.0,
         limits: MissionLimits = NO_LIMITS,
     ) -> None:
