@@ -77,17 +77,23 @@ from auv_core.link.access import RateLimit, addressed_to, is_write
 from auv_core.link.codec import (
     CommandSample,
     StateSample,
+    command_fields,
     decode_battery,
     decode_pressure,
-    decode_state,
-    encode_command,
     link_answer,
     mission_item_reached,
+    state_of_fields,
     statustext_chunks,
     us_of_ms,
 )
 from auv_core.link.commands import ACCEPTED, DENIED, command_ack, parse_command
-from auv_core.link.endpoint import Address, Endpoint, Watchdog, auth_of
+from auv_core.link.endpoint import Address, Endpoint, Watchdog, auth_of, source_of
+from auv_core.link.fastcodec import (
+    ATTITUDE_ID,
+    LOCAL_POSITION_NED_ID,
+    Frame,
+    pack_hil_actuator_controls,
+)
 from auv_core.link.mission_server import (
     CurrentSet,
     MissionChange,
@@ -122,6 +128,9 @@ TEXT_PER_S, TEXT_BURST = 2.0, 10.0  # STATUSTEXT a ground peer's requests may ca
 LISTS_PER_S, LISTS_BURST = 1.0, 5.0  # full parameter lists a ground peer may ask for
 ANSWER_CACHE = 2000  # answers kept for resends and late duplicates (20 s at 100 Hz)
 SESSION_BACKSTEP_MS = 1000  # a state this much older than the newest: the simulator restarted
+HOUSEKEEPING_S = 0.002  # the ground link's poll, mission ticks, telemetry: at most this often
+#: An answer as sent: HIL_ACTUATOR_CONTROLS' (time_usec, controls, mode, flags).
+Answer = tuple[int, list[float], int, int]
 
 
 @dataclass(frozen=True)
@@ -156,10 +165,10 @@ class ControllerNode:
         self._trigger: Address | None = None  # the ground peer whose message is being handled
         self.watchdog = Watchdog(cfg.link_timeout_s)
         self.stop = False
-        self._pending: dict[int, dict[str, Any]] = {}
+        self._pending: dict[int, dict[int, tuple[Any, ...]]] = {}  # t_ms -> halves by id
         self._log = open_flight_log(cfg.flight_log)  # streamed; nothing kept without a path
         # t_ms -> (the state's content, the answer sent), oldest first (module docstring).
-        self._answers: OrderedDict[int, tuple[bytes, Any]] = OrderedDict()
+        self._answers: OrderedDict[int, tuple[bytes, Answer]] = OrderedDict()
         self._newest: int | None = None  # the newest state answered in this session
         self._sim_ids: tuple[int, int] | None = None  # the simulator's system/component id
         self._sim_session: int | None = None  # the session number of its HEARTBEAT
@@ -202,7 +211,8 @@ class ControllerNode:
         self.failsafe = BatteryFailsafe()
         self._latest: StateSample | None = None
         self._eta_d: FloatArray | None = None  # the reference of the latest state, if followed
-        self._deferred: tuple[float, int, Any] | None = None  # (due wall time, t_ms, answer)
+        self._deferred: tuple[float, int, Answer] | None = None  # (due wall time, t_ms, answer)
+        self._housekeeping_due = -math.inf
         self._pace: tuple[float, int] | None = None  # (wall, t_ms) where pacing began
 
     @property
@@ -294,28 +304,36 @@ class ControllerNode:
             wait = 0.005
             if self._deferred is not None:
                 wait = min(wait, max(0.0, self._deferred[0] - time.monotonic()))
-            for msg, _addr in self.vehicle.poll(wait):
+            for msg, _addr in self.vehicle.poll(wait, compiled=True):
                 self._vehicle_message(msg)
             if self._deferred is not None and time.monotonic() >= self._deferred[0]:
                 answer = self._deferred[2]
                 self._deferred = None
-                self.vehicle.send(answer)
-            for msg, addr in self.ground.poll(0.0):
-                self._ground_message(msg, addr)
+                self._send_answer(answer)
             now = time.monotonic()
-            for out, peer in self.missions.tick(now):
-                self.ground.send(out, to=peer)
-            self._events()
-            self._keep_progress(now)
-            self._telemetry(now)
-            # Ground stations send HEARTBEAT at 1 Hz; one silent for this long has gone.
-            for gone in self.ground.forget_silent(now, GROUND_PEER_TIMEOUT_S):
-                for limit in (self._texts, self._lists, self.missions.starts):
-                    limit.forget(gone)  # what a sender was allowed is not kept for ever
-            if self.watchdog.check(time.monotonic()):
-                self.say("vehicle link lost: no state for "
-                         f"{self.cfg.link_timeout_s:g} s", severity=2)  # fmt: skip
-                self._log.flush()  # no row is coming: the ones held go to disk now
+            if now >= self._housekeeping_due:
+                self._housekeeping_due = now + HOUSEKEEPING_S
+                self._housekeeping()
+
+    def _housekeeping(self) -> None:
+        """The ground link and what runs on the wall clock, on its own schedule (at most every
+        HOUSEKEEPING_S, not every lockstep exchange)."""
+        for msg, addr in self.ground.poll(0.0):
+            self._ground_message(msg, addr)
+        now = time.monotonic()
+        for out, peer in self.missions.tick(now):
+            self.ground.send(out, to=peer)
+        self._events()
+        self._keep_progress(now)
+        self._telemetry(now)
+        # Ground stations send HEARTBEAT at 1 Hz; one silent for this long has gone.
+        for gone in self.ground.forget_silent(now, GROUND_PEER_TIMEOUT_S):
+            for limit in (self._texts, self._lists, self.missions.starts):
+                limit.forget(gone)  # what a sender was allowed is not kept for ever
+        if self.watchdog.check(time.monotonic()):
+            self.say("vehicle link lost: no state for "
+                     f"{self.cfg.link_timeout_s:g} s", severity=2)  # fmt: skip
+            self._log.flush()  # no row is coming: the ones held go to disk now
 
     # -- ground link ----------------------------------------------------------------------------
     def _ground_message(self, msg: Any, addr: Address) -> None:
@@ -444,35 +462,47 @@ class ControllerNode:
 
     # -- vehicle link ---------------------------------------------------------------------------
     def _vehicle_message(self, msg: Any) -> None:
+        """One message from the simulator: a state's half (a fastcodec Frame), its HEARTBEAT or
+        an instrument's reading (pymavlink's)."""
+        if type(msg) is Frame:
+            if msg.msgid in (ATTITUDE_ID, LOCAL_POSITION_NED_ID) and self._from_simulator(msg):
+                self._state_half(msg.msgid, msg.fields)
+            return
         kind = msg.get_type()
         if kind == "HEARTBEAT":
             self._simulator_hello(int(msg.custom_mode))
             return
-        if kind not in ("ATTITUDE", "LOCAL_POSITION_NED", "SCALED_PRESSURE", "BATTERY_STATUS"):
-            return
-        ids = (msg.get_srcSystem(), msg.get_srcComponent())
-        if self._sim_ids is None:
-            self._sim_ids = ids
-        elif ids != self._sim_ids:
-            self.foreign_states += 1
+        if kind not in ("SCALED_PRESSURE", "BATTERY_STATUS") or not self._from_simulator(msg):
             return
         if kind == "SCALED_PRESSURE":
             self.instruments.pressure = decode_pressure(msg)
             return
-        if kind == "BATTERY_STATUS":
-            self._battery(msg)
-            return
+        self._battery(msg)
+
+    def _from_simulator(self, msg: Any) -> bool:
+        """Whether ``msg`` comes from the simulator's ids (the first heard); else counted."""
+        ids = source_of(msg)
+        if self._sim_ids is None:
+            self._sim_ids = ids
+        elif ids != self._sim_ids:
+            self.foreign_states += 1
+            return False
+        return True
+
+    def _state_half(self, msgid: int, fields: tuple[Any, ...]) -> None:
+        """ATTITUDE or LOCAL_POSITION_NED (fields in declared order); a state once both
+        halves of one time_boot_ms have come."""
         if self.watchdog.heard(time.monotonic()):
             self.say("vehicle link back")
-        t_ms = int(msg.time_boot_ms)
+        t_ms = int(fields[0])
         slot = self._pending.setdefault(t_ms, {})
-        slot[kind] = msg
+        slot[msgid] = fields
         if len(slot) < 2:
             return
         del self._pending[t_ms]
         for old in [k for k in self._pending if k < t_ms]:
             del self._pending[old]  # halves of states that will never complete
-        self._state(t_ms, decode_state(slot["ATTITUDE"], slot["LOCAL_POSITION_NED"]))
+        self._state(t_ms, state_of_fields(slot[ATTITUDE_ID], slot[LOCAL_POSITION_NED_ID]))
 
     def _battery(self, msg: Any) -> None:
         """A battery report: kept with its charge state, and judged by the failsafe."""
@@ -507,7 +537,7 @@ class ControllerNode:
         if cached is not None and cached[0] == key:
             self.duplicate_states += 1
             if self._deferred is None or self._deferred[1] != t_ms:  # else it goes when due
-                self.vehicle.send(cached[1])  # a resend: the same answer again
+                self._send_answer(cached[1])  # a resend: the same answer again
             return
         if cached is not None:
             self._new_session(f"another state at t = {t_ms / 1000:.2f} s")
@@ -567,12 +597,12 @@ class ControllerNode:
                              "output", severity=2)  # fmt: skip
         command = row[OUTPUT["command"]].copy()
         self.instruments.throttle = float(command[0])
-        answer = encode_command(
+        answer = command_fields(
             CommandSample(us_of_ms(t_ms), command, self.armed and finite, self.cfg.lockstep)
         )
         due = self._pace_due(t_ms, following)
         if due is None:
-            self.vehicle.send(answer)
+            self._send_answer(answer)
         else:
             self._deferred = (due, t_ms, answer)
         self._answers[t_ms] = (key, answer)
@@ -586,6 +616,11 @@ class ControllerNode:
                 self._tap_rows.append(full)
                 if self._tap_clock.due(t_ms / 1000.0):
                     self._send_block()
+
+    def _send_answer(self, answer: Answer) -> None:
+        """HIL_ACTUATOR_CONTROLS to the simulator (precompiled codec; a resend of a cached
+        answer gets the link's next sequence number, as every frame does)."""
+        self.vehicle.send_compiled(((pack_hil_actuator_controls, answer),))
 
     def _send_block(self) -> None:
         """The rows since the last block, to the telemetry tap in one go."""

@@ -53,17 +53,22 @@ from auv_core.files import write_atomic
 from auv_core.kinematics import FloatArray, SingularAttitudeError
 from auv_core.link.binding import PeerBinding
 from auv_core.link.codec import (
-    StateSample,
-    decode_command,
+    command_of_fields,
     encode_battery,
     encode_pressure,
-    encode_state,
     heartbeat,
     ms_of,
+    state_fields,
     statustext,
     us_of_ms,
 )
 from auv_core.link.endpoint import Address, Endpoint
+from auv_core.link.fastcodec import (
+    HIL_ACTUATOR_CONTROLS_ID,
+    Frame,
+    pack_attitude,
+    pack_local_position_ned,
+)
 from auv_core.percentiles import Percentiles
 from auv_core.vehicle import VehicleParams
 from vehicle_sim import battery, depth_sensor, plant
@@ -73,6 +78,7 @@ from vehicle_sim.truthlog import TRUTH, open_truth_log
 SAFE_COMMAND = np.zeros(4)
 SYSID, COMPID = 1, 200  # the simulated vehicle's hardware, not the autopilot (1/1)
 MAV_STATE_ACTIVE = 4
+WARMUP_S = 10.0  # simulated seconds left out of the cycle percentiles (at most half the run)
 
 
 @dataclass(frozen=True)
@@ -111,6 +117,7 @@ class SimNode:
         self.truth = open_truth_log(cfg.truth_log, cfg.disturbance)  # counts rows without a file
         self.latency = Percentiles()
         self.period_err = Percentiles()
+        self.cycle = Percentiles()  # lockstep: wall time per period, after WARMUP_S
         self.safe_events = 0
         self.late_replies = 0  # applied one period or more after the state they answer
         self.superseded_replies = 0  # a newer reply came before they could be applied
@@ -136,7 +143,7 @@ class SimNode:
     def _poll(self, timeout: float) -> list[Any]:
         """The bound controller's messages among those arriving within ``timeout``."""
         mine = []
-        for msg, addr in self.ep.poll(timeout):
+        for msg, addr in self.ep.poll(timeout, compiled=True):
             if self.binding.admit(msg, addr, time.monotonic()):
                 mine.append(msg)
                 if self.binding.changed:
@@ -169,7 +176,12 @@ class SimNode:
                   f"{self.binding.describe()}", file=self.log, flush=True)  # fmt: skip
 
     def _publish(self, t_ms: int, state: plant.PlantState) -> None:
-        self._send(list(encode_state(StateSample(t_ms, state.eta, state.nu))))
+        """The state, ATTITUDE + LOCAL_POSITION_NED in one datagram (precompiled codec)."""
+        if self.binding.bound is not None:
+            att, pos = state_fields(state.eta, state.nu)
+            self.ep.send_compiled(((pack_attitude, (t_ms, *att)),
+                                   (pack_local_position_ned, (t_ms, *pos))),
+                                  to=self.binding.bound)  # fmt: skip
 
     def _instruments(self, k: int, t_ms: int, state: plant.PlantState) -> None:
         """The depth sensor and the battery monitor, when due at period ``k`` (module
@@ -188,8 +200,8 @@ class SimNode:
         microseconds, command), in arrival order."""
         return [
             (cmd.t_us, cmd.command)
-            for cmd in (decode_command(m) for m in self._poll(timeout)
-                        if m.get_type() == "HIL_ACTUATOR_CONTROLS")
+            for cmd in (command_of_fields(*m.fields) for m in self._poll(timeout)
+                        if type(m) is Frame and m.msgid == HIL_ACTUATOR_CONTROLS_ID)
         ]  # fmt: skip
 
     def _reply_for(self, t_us: int, timeout: float) -> FloatArray | None:
@@ -249,6 +261,8 @@ class SimNode:
         heard = False
         safe = False
         waiting_said = time.monotonic()
+        warm = round(min(WARMUP_S, self.cfg.duration_s / 2) / self.period)  # periods left out
+        cycle_start = 0.0
         k = 0
         while k < self.n and not self.stop:
             t_ms = ms_of(k * self.period)
@@ -256,6 +270,9 @@ class SimNode:
             self._publish(t_ms, state)
             self._instruments(k, t_ms, state)
             sent = last_send = time.monotonic()
+            if k > warm:
+                self.cycle.append(sent - cycle_start)
+            cycle_start = sent
             command = None
             while command is None and not self.stop:
                 # In safe mode wait out the whole period (one period per period of wall time),
@@ -372,11 +389,14 @@ class SimNode:
             self._record(t_final, state, state.command)
         cycles = self.truth.rows - 1 if self.truth.rows else 0
         self.truth.close()
+        cycle = {f"cycle_us_p{q}": self.cycle.ms(q) for q in (50, 90, 99)}
+        cycle = {k: None if v is None else v * 1e3 for k, v in cycle.items()}
         stats = {
             "cycles": cycles,
             "simulated_s": cycles * self.period,
             "wall_s": wall,
             "cycle_us": active / cycles * 1e6 if cycles else None,
+            **cycle,
             "realtime_factor": cycles * self.period / active if active > 0 else None,
             "latency_ms_p50": self.latency.ms(50),
             "latency_ms_p99": self.latency.ms(99),

@@ -28,6 +28,8 @@ from typing import Any
 from pymavlink.dialects.v20 import common as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+from auv_core.link.endpoint import source_of
+from auv_core.link.fastcodec import Frame
 
 Address = tuple[str, int]
 MAX_STRANGERS = 1024  # senders counted one by one; a flood from more ports counts in ignored
@@ -36,7 +38,8 @@ MAX_STRANGERS = 1024  # senders counted one by one; a flood from more ports coun
 def is_controller_hello(msg: Any) -> bool:
     """True for a HEARTBEAT that a controller of this vehicle sends (see module docstring)."""
     return bool(
-        msg.get_type() == "HEARTBEAT"
+        type(msg) is not Frame  # a per-cycle message: Endpoint.poll hands HEARTBEAT as pymavlink's
+        and msg.get_type() == "HEARTBEAT"
         and msg.get_srcComponent() == mavlink.MAV_COMP_ID_AUTOPILOT1
         and msg.type == mavlink.MAV_TYPE_SUBMARINE
         and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID
@@ -74,7 +77,7 @@ class PeerBinding:
         """Whether ``msg`` from ``addr`` belongs to the bound session (binding on a hello);
         afterwards :attr:`changed` says whether this call bound a new peer."""
         self.changed = False
-        ids = (msg.get_srcSystem(), msg.get_srcComponent())
+        ids = source_of(msg)  # a pymavlink message or a fastcodec Frame
         if self.bound is not None and now - self._last_heard > self.release_s:
             self.bound = self.bound_ids = None  # gone: the next hello may bind
         if self.bound is None and self._may_bind(msg, addr):

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -55,54 +56,75 @@ class CommandSample:
     lockstep: bool
 
 
+def state_fields(eta: FloatArray, nu: FloatArray) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """ATTITUDE's (roll, pitch, yaw, p, q, r) and LOCAL_POSITION_NED's (x, y, z, vx, vy, vz)
+    of a state, as floats: the one home of the body-to-NED rotation on the way out.
+
+    The rotation stays numpy's ``R @ v``: its rounding (BLAS, fused multiply-adds on this
+    machine) is what today's logs hold, and plain float sums differ in the last bit."""
+    e0, e1, e2, phi, theta, psi = eta.tolist()
+    v_n = (rotation_nb(phi, theta, psi) @ nu[:3]).tolist()
+    return (phi, theta, psi, *nu[3:].tolist()), (e0, e1, e2, *v_n)
+
+
 def encode_state(s: StateSample) -> tuple[mavlink.MAVLink_message, mavlink.MAVLink_message]:
-    """(ATTITUDE, LOCAL_POSITION_NED) for a state."""
-    eta, nu = s.eta, s.nu
-    v_n = rotation_nb(float(eta[3]), float(eta[4]), float(eta[5])) @ nu[:3]
-    att = mavlink.MAVLink_attitude_message(
-        s.t_ms, float(eta[3]), float(eta[4]), float(eta[5]), float(nu[3]), float(nu[4]),
-        float(nu[5]),
-    )  # fmt: skip
-    pos = mavlink.MAVLink_local_position_ned_message(
-        s.t_ms, float(eta[0]), float(eta[1]), float(eta[2]), float(v_n[0]), float(v_n[1]),
-        float(v_n[2]),
-    )  # fmt: skip
-    return att, pos
+    """(ATTITUDE, LOCAL_POSITION_NED) for a state (pymavlink's; the simulator packs the same
+    fields with fastcodec)."""
+    att, pos = state_fields(s.eta, s.nu)
+    return (mavlink.MAVLink_attitude_message(s.t_ms, *att),
+            mavlink.MAVLink_local_position_ned_message(s.t_ms, *pos))  # fmt: skip
+
+
+def state_of_fields(att: tuple[Any, ...], pos: tuple[Any, ...]) -> StateSample:
+    """The state from ATTITUDE's and LOCAL_POSITION_NED's fields in declared order
+    (``time_boot_ms`` first, as fastcodec's Frame holds them), of the same time_boot_ms."""
+    if att[0] != pos[0]:
+        raise ValueError(f"ATTITUDE at {att[0]} ms and LOCAL_POSITION_NED at {pos[0]} ms "
+                         "are not the same state")  # fmt: skip
+    _, roll, pitch, yaw, p, q, r = att
+    _, x, y, z, vx, vy, vz = pos
+    v_b = (rotation_nb(roll, pitch, yaw).T @ np.array((vx, vy, vz))).tolist()
+    return StateSample(t_ms=int(att[0]), eta=np.array((x, y, z, roll, pitch, yaw)),
+                       nu=np.array((*v_b, p, q, r)))  # fmt: skip
+
+
+_ATTITUDE_FIELDS = mavlink.MAVLink_attitude_message.fieldnames
+_POSITION_FIELDS = mavlink.MAVLink_local_position_ned_message.fieldnames
 
 
 def decode_state(att: mavlink.MAVLink_message, pos: mavlink.MAVLink_message) -> StateSample:
     """The state from a matching ATTITUDE and LOCAL_POSITION_NED pair (same time_boot_ms)."""
-    if att.time_boot_ms != pos.time_boot_ms:
-        raise ValueError(
-            f"ATTITUDE at {att.time_boot_ms} ms and LOCAL_POSITION_NED at {pos.time_boot_ms} ms "
-            "are not the same state"
-        )
-    eta = np.array([pos.x, pos.y, pos.z, att.roll, att.pitch, att.yaw], dtype=np.float64)
-    v_n = np.array([pos.vx, pos.vy, pos.vz], dtype=np.float64)
-    v_b = rotation_nb(float(eta[3]), float(eta[4]), float(eta[5])).T @ v_n
-    nu = np.array(
-        [v_b[0], v_b[1], v_b[2], att.rollspeed, att.pitchspeed, att.yawspeed], dtype=np.float64
-    )
-    return StateSample(t_ms=int(att.time_boot_ms), eta=eta, nu=nu)
+    return state_of_fields(tuple(getattr(att, f) for f in _ATTITUDE_FIELDS),
+                           tuple(getattr(pos, f) for f in _POSITION_FIELDS))  # fmt: skip
+
+
+def command_fields(c: CommandSample) -> tuple[int, list[float], int, int]:
+    """HIL_ACTUATOR_CONTROLS' (time_usec, controls, mode, flags) for a command: its four
+    controls (the other twelve are zeros on the wire)."""
+    mode = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if c.armed else 0
+    return c.t_us, [float(v) for v in c.command], mode, LOCKSTEP_FLAG if c.lockstep else 0
 
 
 def encode_command(c: CommandSample) -> mavlink.MAVLink_message:
     """HIL_ACTUATOR_CONTROLS for a command."""
-    controls = [0.0] * 16
-    controls[:4] = [float(v) for v in c.command]
-    mode = mavlink.MAV_MODE_FLAG_SAFETY_ARMED if c.armed else 0
-    flags = LOCKSTEP_FLAG if c.lockstep else 0
-    return mavlink.MAVLink_hil_actuator_controls_message(c.t_us, controls, mode, flags)
+    t_us, four, mode, flags = command_fields(c)
+    return mavlink.MAVLink_hil_actuator_controls_message(t_us, four + [0.0] * 12, mode, flags)
+
+
+def command_of_fields(t_us: int, controls: Any, mode: int, flags: int) -> CommandSample:
+    """The command of HIL_ACTUATOR_CONTROLS' fields in declared order (values as sent,
+    unchecked)."""
+    return CommandSample(
+        t_us=int(t_us),
+        command=np.array(controls[:4], dtype=np.float64),
+        armed=bool(mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
+        lockstep=bool(flags & LOCKSTEP_FLAG),
+    )
 
 
 def decode_command(msg: mavlink.MAVLink_message) -> CommandSample:
     """The command carried by a HIL_ACTUATOR_CONTROLS message (values as sent, unchecked)."""
-    return CommandSample(
-        t_us=int(msg.time_usec),
-        command=np.array(msg.controls[:4], dtype=np.float64),
-        armed=bool(msg.mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED),
-        lockstep=bool(msg.flags & LOCKSTEP_FLAG),
-    )
+    return command_of_fields(msg.time_usec, msg.controls, msg.mode, msg.flags)
 
 
 def heartbeat(

@@ -13,7 +13,15 @@ Sequence numbers: every frame on a link carries the next of that link's sequence
 (modulo 256), so that a station measuring loss from the gaps sees the truth. A link is one
 destination: the target of a connecting endpoint, each peer of a listening one (a reply
 addressed to one ground station is no gap in another's count). pymavlink advances ``seq``
-only in ``MAVLink.send``; this endpoint packs frames itself, so it keeps the counters.
+only in ``MAVLink.send``; this endpoint packs frames itself, so it keeps the counters, one per
+link for both codecs: pymavlink's (:meth:`Endpoint.pack`) and the precompiled one of the
+vehicle link's per-cycle messages (:meth:`Endpoint.send_compiled`, auv_core/link/fastcodec.py).
+
+The vehicle link's lockstep path (issue 16): ``send_compiled`` packs ATTITUDE,
+LOCAL_POSITION_NED and HIL_ACTUATOR_CONTROLS into the endpoint's one preallocated buffer, and
+``poll(timeout, compiled=True)`` reads them with ``fastcodec.decode``, handing them on as
+:class:`~auv_core.link.fastcodec.Frame` tuples; every other message (HEARTBEAT included, so
+that hellos and sessions are read in one form) is a pymavlink message as before.
 """
 
 from __future__ import annotations
@@ -22,17 +30,24 @@ import contextlib
 import select
 import socket
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 # The development dialect: common.xml and the messages still in development that the vehicle
 # sends (AVAILABLE_MODES, CURRENT_MODE), so that every endpoint parses them.
 from pymavlink.dialects.v20 import development as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
+from auv_core.link import fastcodec
+from auv_core.link.fastcodec import Frame
 from auv_core.link.signing import Auth, LinkSigning
 
 Address = tuple[str, int]
 _MAX_DATAGRAM = 65535
+_COMPILED_PER_DATAGRAM = 4  # frames send_compiled packs into one datagram, at most
+#: A precompiled packer (``fastcodec.pack_*``) and its fields after the header's.
+CompiledFrame = tuple[Callable[..., int], tuple[Any, ...]]
 
 
 def parse_address(text: str) -> Address:
@@ -64,9 +79,28 @@ def open_connection(
     return Endpoint.connect(parse_address(text), sysid=sysid, compid=compid, signing=signing)
 
 
-def auth_of(msg: mavlink.MAVLink_message) -> Auth | None:
+def auth_of(msg: mavlink.MAVLink_message | Frame) -> Auth | None:
     """The signing verdict of a received message; None when its endpoint does not sign."""
+    if isinstance(msg, Frame):
+        return msg.auth
     return getattr(msg, "link_auth", None)
+
+
+def source_of(msg: mavlink.MAVLink_message | Frame) -> tuple[int, int]:
+    """(system id, component id) of a received message, in either form."""
+    if isinstance(msg, Frame):
+        return msg.sysid, msg.compid
+    return msg.get_srcSystem(), msg.get_srcComponent()
+
+
+def _message_of(frame: Frame) -> mavlink.MAVLink_message:
+    """The pymavlink message of a :class:`Frame` (its ids and sequence number kept)."""
+    msg = mavlink.mavlink_map[frame.msgid](*frame.fields)
+    msg._header = mavlink.MAVLink_header(frame.msgid, seq=frame.seq, srcSystem=frame.sysid,
+                                         srcComponent=frame.compid)  # fmt: skip
+    if frame.auth is not None:
+        msg.link_auth = frame.auth
+    return msg
 
 
 @dataclass
@@ -94,6 +128,7 @@ class Endpoint:
         self._mav = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
         self._parsers: dict[Address, mavlink.MAVLink] = {}
         self._seq: dict[Address | None, int] = {}  # the next sequence number of each link
+        self._buf = bytearray(_COMPILED_PER_DATAGRAM * fastcodec.MAX_FRAME)  # send_compiled's
 
     @classmethod
     def listen(
@@ -126,10 +161,7 @@ class Endpoint:
     def pack(self, msg: mavlink.MAVLink_message, to: Address | None = None) -> bytes:
         """``msg`` as one frame on the link to ``to`` (default: the target), with that link's
         next sequence number."""
-        link = to if to is not None else self.target
-        seq = self._seq.get(link, 0)
-        self._seq[link] = (seq + 1) % 256
-        self._mav.seq = seq
+        self._mav.seq = self._next_seq(to if to is not None else self.target)
         if self.signing is not None:
             # pymavlink writes the signature; the key, link id and timestamp are ours.
             mav_signing = self._mav.signing
@@ -138,6 +170,27 @@ class Endpoint:
             mav_signing.link_id = self.signing.link_id
             mav_signing.timestamp = self.signing.next_timestamp()
         return bytes(msg.pack(self._mav))
+
+    def _next_seq(self, link: Address | None) -> int:
+        """The next sequence number of the link to ``link`` (module docstring)."""
+        seq = self._seq.get(link, 0)
+        self._seq[link] = (seq + 1) % 256
+        return seq
+
+    def send_compiled(self, frames: Sequence[CompiledFrame], to: Address | None = None) -> None:
+        """Send ``frames`` (``(fastcodec.pack_*, fields)``) in one datagram, packed in the
+        endpoint's buffer with each link's sequence numbers and signing, as :meth:`send_many`
+        sends pymavlink messages."""
+        if len(frames) > _COMPILED_PER_DATAGRAM:
+            raise ValueError(f"at most {_COMPILED_PER_DATAGRAM} frames in one datagram")
+        one = to if to is not None else self.target
+        buf, view = self._buf, memoryview(self._buf)
+        for addr in [one] if one is not None else list(self.peers):
+            n = 0
+            for pack, fields in frames:
+                n = pack(buf, n, self._next_seq(addr), self.sysid, self.compid, *fields,
+                         signing=self.signing)  # fmt: skip
+            self._sendto(view[:n], addr)
 
     def send(self, msg: mavlink.MAVLink_message, to: Address | None = None) -> None:
         """Send to ``to``, else to the target, else to every peer heard."""
@@ -160,15 +213,17 @@ class Endpoint:
             self._seq.pop(addr, None)
         return gone
 
-    def _sendto(self, data: bytes, addr: Address) -> None:
+    def _sendto(self, data: bytes | memoryview, addr: Address) -> None:
         # A peer that went away (ICMP port unreachable) must not take the sender down; the
         # watchdog reports the silence.
         with contextlib.suppress(OSError):
             self.sock.sendto(data, addr)
 
-    def poll(self, timeout: float) -> list[tuple[mavlink.MAVLink_message, Address]]:
-        """Wait up to ``timeout`` s for datagrams; return every message parsed, with sender."""
-        out: list[tuple[mavlink.MAVLink_message, Address]] = []
+    def poll(self, timeout: float, *, compiled: bool = False) -> list[tuple[Any, Address]]:
+        """Wait up to ``timeout`` s for datagrams; return every message parsed, with sender.
+        ``compiled``: the vehicle link's per-cycle messages as :class:`Frame` (module
+        docstring)."""
+        out: list[tuple[Any, Address]] = []
         ready, _, _ = select.select([self.sock], [], [], max(0.0, timeout))
         if not ready:
             return out
@@ -185,22 +240,27 @@ class Endpoint:
                 parser = self._parsers[addr] = mavlink.MAVLink(None)
                 parser.robust_parsing = True
             try:
-                msgs = parser.parse_buffer(data) or []
+                if compiled:
+                    msgs = fastcodec.decode(data, parser, self.signing)
+                else:
+                    msgs = parser.parse_buffer(data) or []
             except mavlink.MAVError:
                 self.bad_packets += 1
                 continue
             now = time.monotonic()
             for msg in msgs:
-                if msg.get_type() == "BAD_DATA":
+                if isinstance(msg, Frame):
+                    if msg.msgid == fastcodec.HEARTBEAT_ID:
+                        msg = _message_of(msg)  # read in one form
+                elif msg.get_type() == "BAD_DATA":
                     self.bad_packets += 1
                     continue
-                self.received += 1
-                if self.signing is not None:
+                elif self.signing is not None:
                     msg.link_auth = self.signing.check_message(msg)
+                self.received += 1
                 peer = self.peers.get(addr)
                 if peer is None:
-                    peer = self.peers[addr] = Peer(addr, now, msg.get_srcSystem(),
-                                                   msg.get_srcComponent())  # fmt: skip
+                    peer = self.peers[addr] = Peer(addr, now, *source_of(msg))
                 peer.last_heard = now
                 out.append((msg, addr))
         return out
