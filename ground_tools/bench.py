@@ -480,7 +480,10 @@ def bench_codec(*, repeats: int = 5000) -> dict[str, Any]:
         per = [s / 3.0 for s in _samples_s(cycle, repeats)]
         key = "codec_us_per_message" if name == "pymavlink" else f"codec_us_per_message_{name}"
         out.update(timing(key, per))
-    out.setdefault("codec_us_per_message_compiled", None)  # not merged yet: issue 16
+    # The compiled codec beside pymavlink's, in rounds of its own (both keys, same run).
+    from auv_core.link.fastcodec_bench import benchmark
+
+    out.update(benchmark(rounds=max(30, repeats // 20)))
     return out
 
 
