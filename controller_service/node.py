@@ -110,7 +110,7 @@ from controller_service.autopilot import Autopilot
 from controller_service.commands import command_replies, command_result
 from controller_service.controller import N_OUT, OUTPUT
 from controller_service.failsafe import BatteryFailsafe, FailsafeAction, ReturnToLaunch
-from controller_service.flight_log import open_flight_log, send_block
+from controller_service.flight_log import FLIGHT_LOG, open_flight_log, send_block
 from controller_service.mission_store import MissionStore, progress_of, upload_refusal
 from controller_service.param_apply import LiveGains, limits_of
 from controller_service.streams import (
@@ -129,6 +129,8 @@ LISTS_PER_S, LISTS_BURST = 1.0, 5.0  # full parameter lists a ground peer may as
 ANSWER_CACHE = 2000  # answers kept for resends and late duplicates (20 s at 100 Hz)
 SESSION_BACKSTEP_MS = 1000  # a state this much older than the newest: the simulator restarted
 HOUSEKEEPING_S = 0.002  # the ground link's poll, mission ticks, telemetry: at most this often
+_LOG_T, _LOG_ETA, _LOG_ETA_D, _LOG_NU = (FLIGHT_LOG[f] for f in ("t", "eta", "eta_d", "nu"))
+_LOG_OUT = slice(FLIGHT_LOG.size - N_OUT, FLIGHT_LOG.size)  # the law's output row, last
 #: An answer as sent: HIL_ACTUATOR_CONTROLS' (time_usec, controls, mode, flags).
 Answer = tuple[int, list[float], int, int]
 
@@ -177,6 +179,7 @@ class ControllerNode:
         self.foreign_states = 0  # from another system/component id than the simulator's
         self.sessions = 0  # simulator sessions after the first
         self._row = np.zeros(N_OUT)
+        self._full = np.empty(FLIGHT_LOG.size)  # the flight-log row, filled in place
         self._last_hb = -math.inf
         self.invalid_states = 0
         self._text_id = 0
@@ -565,7 +568,8 @@ class ControllerNode:
         self._events()
 
     def _answer(self, t_ms: int, state: StateSample, key: bytes) -> None:
-        finite = bool(np.all(np.isfinite(state.eta)) and np.all(np.isfinite(state.nu)))
+        # Finite values of float32 origin sum to a finite float; a NaN or infinity does not.
+        finite = math.isfinite(sum(state.eta.tolist()) + sum(state.nu.tolist()))
         row = self._row
         row[:] = 0.0
         eta_d = np.full(6, np.nan)
@@ -609,11 +613,13 @@ class ControllerNode:
         if len(self._answers) > ANSWER_CACHE:
             self._answers.popitem(last=False)
         if self.cfg.flight_log is not None or self.tap.enabled:
-            full = np.concatenate([[t_ms / 1000.0], state.eta, eta_d, state.nu, row])
+            full = self._full  # the log copies it into its block; the tap keeps a copy
+            full[_LOG_T], full[_LOG_ETA], full[_LOG_ETA_D] = t_ms / 1000.0, state.eta, eta_d
+            full[_LOG_NU], full[_LOG_OUT] = state.nu, row
             if self.cfg.flight_log is not None:
                 self._log.append(full)
             if self.tap.enabled:
-                self._tap_rows.append(full)
+                self._tap_rows.append(full.copy())
                 if self._tap_clock.due(t_ms / 1000.0):
                     self._send_block()
 

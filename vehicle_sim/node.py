@@ -130,6 +130,7 @@ class SimNode:
         self._sensor_rng = np.random.default_rng([cfg.seed, 0xDE97])  # not the disturbance's
         self.battery = battery.BatteryState()
         self._power_W = cfg.params.battery.hotel_load_W  # over the last period
+        self._row = np.empty(TRUTH.size)  # the truth-log row, filled in place
 
     def say(self, text: str) -> None:
         print(f"auv-sim: {text}", file=self.log, flush=True)
@@ -234,7 +235,7 @@ class SimNode:
         return status
 
     def _record(self, t: float, state: plant.PlantState, command: FloatArray) -> None:
-        row = np.empty(TRUTH.size)
+        row = self._row  # the log copies it into its block
         row[TRUTH["t"]], row[TRUTH["command"]] = t, command
         row[TRUTH["cmd_state_t"]] = self._answered
         row[TRUTH["eta"]], row[TRUTH["nu"]] = state.eta, state.nu
