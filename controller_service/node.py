@@ -1,6 +1,9 @@
 """The controller process: the control law between the vehicle link and the ground link.
 
-Vehicle link: it sends HEARTBEAT to the simulator (so the simulator learns where to answer), and
+Vehicle link (its per-cycle messages on the precompiled codec, auv_core/link/fastcodec.py; the
+answer cache keeps each answer's fields, packed again with the link's next sequence number on a
+resend; the ground link's housekeeping runs at most every ``HOUSEKEEPING_S``, not at every
+exchange): it sends HEARTBEAT to the simulator (so the simulator learns where to answer), and
 for every state (ATTITUDE + LOCAL_POSITION_NED with the same time_boot_ms) it sends exactly one
 HIL_ACTUATOR_CONTROLS echoing that time. The link is a connected socket: the kernel drops what
 does not come from the simulator's address, and states from another system/component id than
@@ -131,6 +134,8 @@ SESSION_BACKSTEP_MS = 1000  # a state this much older than the newest: the simul
 HOUSEKEEPING_S = 0.002  # the ground link's poll, mission ticks, telemetry: at most this often
 _LOG_T, _LOG_ETA, _LOG_ETA_D, _LOG_NU = (FLIGHT_LOG[f] for f in ("t", "eta", "eta_d", "nu"))
 _LOG_OUT = slice(FLIGHT_LOG.size - N_OUT, FLIGHT_LOG.size)  # the law's output row, last
+_NO_REFERENCE = np.full(6, np.nan)  # the flight log's eta_d while nothing is followed
+_NO_REFERENCE.flags.writeable = False
 #: An answer as sent: HIL_ACTUATOR_CONTROLS' (time_usec, controls, mode, flags).
 Answer = tuple[int, list[float], int, int]
 
@@ -572,7 +577,7 @@ class ControllerNode:
         finite = math.isfinite(sum(state.eta.tolist()) + sum(state.nu.tolist()))
         row = self._row
         row[:] = 0.0
-        eta_d = np.full(6, np.nan)
+        eta_d = _NO_REFERENCE
         following = False
         if not finite:
             self.invalid_states += 1

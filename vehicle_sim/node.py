@@ -32,6 +32,13 @@ the depth sensor's SCALED_PRESSURE every 1 / ``[depth_sensor] rate_hz`` of simul
 battery's BATTERY_STATUS every ``battery.REPORT_PERIOD_S`` (vehicle_sim/battery.py: the energy
 the propeller, the actuators and the hotel load drew up to that state). They change nothing the
 plant does: lockstep runs stay repeatable bit for bit.
+
+The per-cycle frames go through the precompiled codec (auv_core/link/fastcodec.py, issue 16):
+the state is packed with ``Endpoint.send_compiled`` and the replies read with
+``poll(compiled=True)``, on the endpoint's one sequence counter; heartbeats, STATUSTEXT and the
+instruments stay pymavlink's. ``--stats-json`` gives the lockstep cycle's wall time as a mean
+(``cycle_us``) and as percentiles (``cycle_us_p50/p90/p99``) of the periods after the first
+``WARMUP_S`` of simulated time (at most half the run).
 """
 
 from __future__ import annotations

@@ -6,7 +6,10 @@ into NED on the way out and back on the way in), both stamped ``time_boot_ms`` =
 time. Command <-> HIL_ACTUATOR_CONTROLS: ``controls[0..3]`` = thrust, rudder, x_G, y_G
 normalized to [-1, 1], ``time_usec`` echoing the state's time, ``mode`` with SAFETY_ARMED when
 armed, ``flags`` bit 0 in lockstep. Every float on the wire is float32; decoding returns the
-float32-rounded values as float64.
+float32-rounded values as float64. The vehicle link's nodes pack and read these messages with
+the precompiled codec (auv_core/link/fastcodec.py): :func:`state_fields`,
+:func:`state_of_fields`, :func:`command_fields` and :func:`command_of_fields` are the
+conversions on plain fields, and the pymavlink forms call them.
 
 Mission items (auv_core/mission/items.py) <-> MISSION_ITEM_INT, which holds x, y as the item
 does (integers: degE7, or metres x 1e4 locally), and <-> the deprecated MISSION_ITEM, whose
