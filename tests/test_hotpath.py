@@ -12,12 +12,16 @@ import json
 import socket
 import time
 from pathlib import Path
+from typing import Any
 
 from conftest import HOST, Processes, free_port, scale
 from pymavlink.dialects.v20 import development as mavlink
 
 from auv_core import link as _link  # noqa: F401  (sets MAVLINK20 before pymavlink loads)
 from auv_core.link.codec import heartbeat
+from auv_core.link.endpoint import Endpoint, auth_of
+from auv_core.link.fastcodec import HIL_ACTUATOR_CONTROLS_ID, Frame, pack_hil_actuator_controls
+from auv_core.link.signing import Auth, LinkSigning, SigningKey
 
 
 def test_lockstep_stats_report_the_cycles_percentiles(processes: Processes, tmp_path: Path) -> None:
@@ -77,3 +81,29 @@ def test_the_simulators_frames_are_pymavlinks_on_one_sequence(processes: Process
     seqs = [s for s, _, _ in frames]
     gaps = [(a, b) for a, b in itertools.pairwise(seqs) if b != (a + 1) % 256]
     assert gaps == [], gaps[:5]
+
+
+def test_compiled_frames_are_signed_as_pymavlinks_and_share_the_sequence() -> None:
+    """A signing endpoint's compiled frames carry the link's signature (the receiving
+    endpoint, reading them compiled, judges them SIGNED, as it does its pymavlink messages)
+    and take their sequence numbers from the same counter as its pymavlink messages."""
+    key = SigningKey(bytes(range(32)))
+    server = Endpoint.listen((HOST, 0), sysid=1, compid=200, signing=LinkSigning(key))
+    client = Endpoint.connect(server.local_address, sysid=1, compid=1, signing=LinkSigning(key))
+    try:
+        client.send(heartbeat(armed=False, state=4))
+        client.send_compiled(((pack_hil_actuator_controls, (1000, [0.5, -0.25], 0, 1)),))
+        client.send(heartbeat(armed=False, state=4))
+        got: list[Any] = []
+        deadline = time.monotonic() + scale(10.0)
+        while len(got) < 3 and time.monotonic() < deadline:
+            got += [msg for msg, _ in server.poll(0.1, compiled=True)]
+    finally:
+        client.close()
+        server.close()
+    assert len(got) == 3, got
+    frame = got[1]
+    assert isinstance(frame, Frame) and frame.msgid == HIL_ACTUATOR_CONTROLS_ID
+    assert frame.fields[1][:2] == (0.5, -0.25) and frame.auth is Auth.SIGNED
+    assert [auth_of(m) for m in got] == [Auth.SIGNED] * 3
+    assert [got[0].get_seq(), frame.seq, got[2].get_seq()] == [0, 1, 2]
