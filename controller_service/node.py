@@ -331,8 +331,8 @@ class ControllerNode:
         now = time.monotonic()
         for out, peer in self.missions.tick(now):
             self.ground.send(out, to=peer)
-        self._events()
-        self._keep_progress(now)
+        self._keep_progress(now)  # stored before "reached item" is said: a kill after the
+        self._events()  # line finds the progress on disk
         self._telemetry(now)
         # Ground stations send HEARTBEAT at 1 Hz; one silent for this long has gone.
         for gone in self.ground.forget_silent(now, GROUND_PEER_TIMEOUT_S):
