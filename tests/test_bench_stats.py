@@ -49,7 +49,9 @@ def test_codec_figure_decodes_its_own_frames() -> None:
     got = bench_codec(repeats=50)
     assert got["codec_us_per_message"] > 0.0
     assert got["codec_us_per_message_p99"] >= got["codec_us_per_message"]
-    assert got["codec_us_per_message_compiled"] is None  # the hook, until the codec is merged
+    # The compiled codec's figure, measured in the same run (issue 16: it is wired in now).
+    assert got["codec_us_per_message_compiled"] > 0.0
+    assert got["codec_us_per_message_compiled_p99"] >= got["codec_us_per_message_compiled"]
 
 
 def test_udp_pingpong_floor_between_two_processes() -> None:
