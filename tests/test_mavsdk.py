@@ -379,6 +379,10 @@ def _fly(station: Station, *, whole: bool) -> None:
     battery0 = station.battery()
 
     station.run(tel.set_rate_position(POSITION_HZ), what="set_rate_position")
+    # The attitude too, so that a lockstep flight, many times faster than real time, is seen
+    # often enough on the wall clock to show every leg's heading.
+    station.run(tel.set_rate_attitude_euler(POSITION_HZ), what="set_rate_attitude_euler")
+    station.run(tel.set_rate_attitude_quaternion(POSITION_HZ), what="set_rate_attitude_quaternion")
     station.run(action.arm(), what="arm")
     station.armed(True)
     station.run(mission.start_mission(), what="start_mission")
